@@ -1,0 +1,45 @@
+"""CLI: one module per subcommand, each registering itself (as cantools' subparsers do).
+
+Outside ``--debug`` an error ends as ``error: <message>`` with exit code 1, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from hil.cli import rig_cmd, run_cmd
+from protocol.errors import IcddrError
+
+SUBCOMMANDS = (run_cmd, rig_cmd)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m hil", description=__doc__.splitlines()[0])
+    parser.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for mod in SUBCOMMANDS:
+        mod.register(sub)
+    try:
+        from hil.cli import study_cmd
+    except ImportError:
+        pass
+    else:
+        study_cmd.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+    except (IcddrError, ValueError, OSError) as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return 1

@@ -1,0 +1,56 @@
+"""Virtual clocks for the master: lockstep (as fast as possible) and real time (paced).
+
+Both count the rig's MSRC ticks. Like simpy's environments, the real-time clock differs only in
+pacing: it sleeps until the wall clock catches up and raises ClockOverrunError if the emulation
+falls too far behind.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+from hil.rig import Rig
+from protocol.errors import ClockOverrunError
+from protocol.timing import TICK_HZ, TICK_S
+
+
+class LockstepClock:
+    """The master's sleep runs the rig up to the wake-up time; virtual time never goes back."""
+
+    def __init__(self, rig: Rig) -> None:
+        self.rig = rig
+
+    def now(self) -> float:
+        return self.rig.now * TICK_S
+
+    async def sleep_until(self, t_s: float) -> None:
+        target = int(round(t_s * TICK_HZ))
+        if target > self.rig.now:
+            self.rig.advance_to(target)
+        await asyncio.sleep(0)
+
+
+class RealTimeClock:
+    """The rig advanced in small chunks, paced to the wall clock."""
+
+    def __init__(self, rig: Rig, chunk_s: float = 0.001, max_lag_s: float = 0.05) -> None:
+        self.rig = rig
+        self.chunk_s = chunk_s
+        self.max_lag_s = max_lag_s
+        self._t0 = time.monotonic() - rig.now * TICK_S
+
+    def now(self) -> float:
+        return self.rig.now * TICK_S
+
+    async def sleep_until(self, t_s: float) -> None:
+        while self.now() < t_s:
+            step_to = min(t_s, self.now() + self.chunk_s)
+            self.rig.advance_to(int(round(step_to * TICK_HZ)))
+            lag = (time.monotonic() - self._t0) - self.now()
+            if lag > self.max_lag_s:
+                raise ClockOverrunError(
+                    f"Simulation too slow for real time: {lag * 1000:.1f} ms behind the wall clock"
+                )
+            ahead = self.now() - (time.monotonic() - self._t0)
+            await asyncio.sleep(ahead if ahead > 0 else 0)

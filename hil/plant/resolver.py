@@ -1,0 +1,33 @@
+"""16-bit resolver + RDC with bounded noise in the low bits (chapter 5: the lowest 3 bits lost)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+COUNTS_PER_TURN: int = 65536
+_BLOCK = 8192
+
+
+class Resolver:
+    """Reads a shaft angle as 16-bit counts; noise is an integer uniform in ±2^(bits-1)."""
+
+    def __init__(self, noise_bits: int, rng: np.random.Generator) -> None:
+        if not 0 <= noise_bits <= 8:
+            raise ValueError(f"noise_bits must be 0..8, got {noise_bits}")
+        self.amplitude = (1 << (noise_bits - 1)) if noise_bits > 0 else 0  #: [counts]
+        self._rng = rng
+        self._noise: list[int] = []
+        self._i = 0
+
+    def read(self, angle_rad: float) -> int:
+        counts = int(math.floor(angle_rad * (COUNTS_PER_TURN / (2 * math.pi)) + 0.5))
+        if self.amplitude:
+            if self._i >= len(self._noise):
+                a = self.amplitude
+                self._noise = self._rng.integers(-a, a + 1, size=_BLOCK).tolist()
+                self._i = 0
+            counts += self._noise[self._i]
+            self._i += 1
+        return counts & 0xFFFF

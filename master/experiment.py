@@ -1,0 +1,220 @@
+"""The chapter-5 job the master runs over CAN: commission, then the Table 5.5 movements with the
+axis-local IJ controller and with full dynamic compensation in the master (Table 5.6)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from master.control import FdcPd, FdcVd, velocity_from_positions
+from master.ij_design import design_axis_ij
+from master.kinematics import tip_error_mm
+from master.master import Master
+from master.models import THETA_TABLE_3_3, Theta
+from master.trajectories import MOVEMENTS, Movement, cycloid
+from protocol import messages as m
+from protocol.errors import ProtocolError
+from protocol.objects import Obj
+from protocol.states import AxisMode
+
+#: RDC counts per radian.
+COUNTS_PER_RAD: float = 65536 / (2 * math.pi)
+
+
+@dataclass
+class MovementResult:
+    """Errors of one movement under one scheme (Table 5.6 row)."""
+
+    name: str
+    scheme: str
+    max_tip_error_mm: float
+    max_joint_error_deg: tuple[float, float]
+    t_s: list[float] = field(default_factory=list)
+    joint_error_deg: list[tuple[float, float]] = field(default_factory=list)
+    tip_error_mm: list[float] = field(default_factory=list)
+
+    def summary(self) -> dict[str, object]:
+        return {"name": self.name, "scheme": self.scheme,
+                "max_tip_error_mm": self.max_tip_error_mm,
+                "max_joint_error_deg": list(self.max_joint_error_deg)}
+
+
+@dataclass(frozen=True)
+class ExperimentConfig:
+    theta: Theta = THETA_TABLE_3_3  #: parameters the master's model uses (design data)
+    fdc: str = "pd"  #: "pd" or "vd"
+    fdc_pole: float = 0.6  #: chapter 5 places the PD-model poles at z = 0.6
+    ij_natural_hz: float = 8.0  #: section 4.3 bandwidth rule
+    settle_s: float = 0.3  #: errors are recorded until t_f + settle
+    demand_limit: int = 26000  #: chapter 5 (errata 20)
+    movements: tuple[Movement, ...] = MOVEMENTS
+
+
+class Experiment:
+    """Runs on a started :class:`Master` whose axes are 1 (shoulder) and 2 (elbow)."""
+
+    def __init__(self, master: Master, config: ExperimentConfig | None = None) -> None:
+        self.master = master
+        self.cfg = config if config is not None else ExperimentConfig()
+        self.nodes = tuple(master.axes)
+        if len(self.nodes) != 2:
+            raise ValueError("the experiment needs exactly two axes (shoulder, elbow)")
+
+    # -------------------------------------------------------------- set-up
+    async def configure(self) -> None:
+        th = self.cfg.theta
+        rate = 1500.0
+        coeffs = (design_axis_ij(th.t1, th.t4, rate, self.cfg.ij_natural_hz),
+                  design_axis_ij(th.t3, th.t5, rate, self.cfg.ij_natural_hz))
+        for nid, c in zip(self.nodes, coeffs):
+            await self.master.write(nid, Obj.DEMAND_LIMIT, self.cfg.demand_limit)
+            for idx, v in zip((Obj.IJ_B1, Obj.IJ_A1, Obj.IJ_A2, Obj.IJ_A3), c):
+                await self.master.write(nid, idx, v)
+
+    async def commission(self, timeout_s: float = 20.0) -> dict[int, int]:
+        """RotOffset commissioning of both axes (CALIBRATE mode); returns RotOffset per node."""
+        mst = self.master
+        for nid in self.nodes:
+            mst.set_mode(nid, AxisMode.CALIBRATE)
+        await mst.sleep(0.02)
+        t_end = mst.clock.now() + timeout_s
+        while mst.clock.now() < t_end:
+            _, fb = await mst.sync()
+            await mst.end_of_period()
+            if all(f.calibrated and f.mode == AxisMode.IDLE for f in fb.values()):
+                return {nid: int(await mst.read(nid, Obj.ROT_OFFSET)) for nid in self.nodes}
+        raise ProtocolError(f"commissioning did not finish within {timeout_s} s")
+
+    async def move_home(self, duration_s: float = 1.0) -> None:
+        """IJ move of both joints to (0, 0) and settle."""
+        await self._ij_move((0.0, 0.0), duration_s)
+        await self._cycles(duration_s + 0.5)
+
+    async def _ij_move(self, target_rad: tuple[float, float], duration_s: float) -> int:
+        mst = self.master
+        for nid in self.nodes:
+            if mst.axes[nid].mode != AxisMode.POSITION:
+                mst.set_mode(nid, AxisMode.POSITION)
+        await mst.sleep(0.005)
+        start = mst.next_counter
+        for nid, a in zip(self.nodes, target_rad):
+            mst.send(m.Move(nid, int(round(a * COUNTS_PER_RAD)), int(round(duration_s * 1000)),
+                            start_counter=start))
+        await mst.sleep(0.002)
+        return start
+
+    async def _cycles(self, seconds: float) -> None:
+        mst = self.master
+        for _ in range(int(round(seconds / mst.period_s))):
+            await mst.sync()
+            await mst.end_of_period()
+
+    def _positions_rad(self) -> np.ndarray:
+        return np.array([(self.master.axes[n].position_unwrapped or 0) / COUNTS_PER_RAD
+                         for n in self.nodes])
+
+    # -------------------------------------------------------------- movements
+    async def run_ij(self, mv: Movement) -> MovementResult:
+        """The axes follow the cycloid themselves (Eq 5-3, Eq 5-4 at 1.5 kHz); the master watches."""
+        mst = self.master
+        target = tuple(math.radians(d) for d in mv.target_deg)
+        await self._ij_move((target[0], target[1]), mv.duration_s)
+        n = int(round((mv.duration_s + self.cfg.settle_s) / mst.period_s))
+        times, actual = [], []
+        for k in range(n + 1):
+            await mst.sync()
+            times.append(k * mst.period_s)
+            actual.append(self._positions_rad())
+            await mst.end_of_period()
+        res = self._result(mv, "ij", np.array(times), np.array(actual))
+        await self.move_home()
+        return res
+
+    async def run_fdc(self, mv: Movement) -> MovementResult:
+        """Full dynamic compensation in the master at the SYNC rate, axes in VOLTAGE mode."""
+        mst = self.master
+        dt = mst.period_s
+        th = self.cfg.theta
+        law: FdcPd | FdcVd
+        if self.cfg.fdc == "pd":
+            law = FdcPd(th, dt, self.cfg.fdc_pole)
+        else:
+            law = FdcVd(th, dt, self.cfg.fdc_pole)
+        deltas = [math.radians(d) for d in mv.target_deg]
+        for nid in self.nodes:
+            mst.set_mode(nid, AxisMode.VOLTAGE)
+        await mst.sleep(0.003)
+        await mst.sync()  # settle the counters: one cycle of zero demand
+        A0 = self._positions_rad()
+        for nid in self.nodes:
+            mst.send(m.Demand(nid, (mst.next_counter - 1) & 0xFF, 0))
+        await mst.end_of_period()
+        if isinstance(law, FdcPd):
+            law.reset(A0)
+        hist = [A0.copy() for _ in range(4)]
+        n = int(round((mv.duration_s + self.cfg.settle_s) / dt))
+        times, actual = [], []
+        # the cycloid starts where the arm is (home, up to the IJ hold's residual) and ends at target
+        starts = A0.copy()
+        deltas = [math.radians(d) - a for d, a in zip(mv.target_deg, A0)]
+
+        def desired(k: int) -> tuple[np.ndarray, np.ndarray]:
+            ps, vs = [], []
+            for j in range(2):
+                p, v, _ = cycloid(k * dt, float(starts[j]), deltas[j], mv.duration_s)
+                ps.append(float(p))
+                vs.append(float(v))
+            return np.array(ps), np.array(vs)
+
+        for k in range(n + 1):
+            counter, _ = await mst.sync()
+            A = self._positions_rad()
+            times.append(k * dt)
+            actual.append(A)
+            Ad, Wd = desired(k)
+            Ad1, Wd1 = desired(k + 1)
+            if isinstance(law, FdcPd):
+                U = law.demand(A, Ad, Ad1)
+            else:
+                hist = [A] + hist[:3]
+                W = velocity_from_positions(hist, dt)  # type: ignore[arg-type]
+                U = law.demand(A, W, Ad, Wd, Ad1, Wd1)
+            for nid, u in zip(self.nodes, U):
+                mst.send(m.Demand(nid, counter, int(max(-32768, min(32767, round(float(u)))))))
+            await mst.end_of_period()
+        res = self._result(mv, law.name, np.array(times), np.array(actual), starts)
+        for nid in self.nodes:
+            mst.set_mode(nid, AxisMode.POSITION)
+        await mst.sleep(0.003)
+        await self.move_home()
+        return res
+
+    def _result(self, mv: Movement, scheme: str, t: np.ndarray, A: np.ndarray,
+                starts: np.ndarray | None = None) -> MovementResult:
+        s0 = np.zeros(2) if starts is None else starts
+        deltas = [math.radians(d) - s0[j] for j, d in enumerate(mv.target_deg)]
+        Ad = np.stack([cycloid(t, float(s0[j]), deltas[j], mv.duration_s)[0] for j in range(2)],
+                      axis=1)
+        err = Ad - A
+        tip = tip_error_mm(Ad[:, 0], Ad[:, 1], A[:, 0], A[:, 1])
+        jerr = np.degrees(err)
+        imax = [int(np.argmax(np.abs(jerr[:, j]))) for j in range(2)]
+        return MovementResult(
+            mv.name, scheme, float(np.max(tip)),
+            (float(jerr[imax[0], 0]), float(jerr[imax[1], 1])),
+            t.tolist(), [tuple(map(float, r)) for r in jerr], tip.tolist(),
+        )
+
+    async def run_all(self) -> list[MovementResult]:
+        """Configure, commission, home, then every movement with IJ and then with FDC."""
+        await self.configure()
+        await self.commission()
+        await self.move_home()
+        results = []
+        for mv in self.cfg.movements:
+            results.append(await self.run_ij(mv))
+        for mv in self.cfg.movements:
+            results.append(await self.run_fdc(mv))
+        return results

@@ -1,0 +1,21 @@
+"""Tip position of the parallel-drive arm from actuator (absolute) angles."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Link length of both links [m] (Table 3.1).
+LINK_M: float = 0.32
+
+
+def tip_position(A1: np.ndarray | float, A2: np.ndarray | float, L: float = LINK_M
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) [m] of the tip; A2 is the elbow link's angle to the base frame (Eq 2-50b)."""
+    return L * np.cos(A1) + L * np.cos(A2), L * np.sin(A1) + L * np.sin(A2)
+
+
+def tip_error_mm(A1d: np.ndarray, A2d: np.ndarray, A1: np.ndarray, A2: np.ndarray) -> np.ndarray:
+    """Cartesian distance between desired and actual tip positions [mm]."""
+    xd, yd = tip_position(A1d, A2d)
+    x, y = tip_position(A1, A2)
+    return np.asarray(1000.0 * np.hypot(xd - x, yd - y))

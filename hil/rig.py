@@ -51,7 +51,7 @@ class Rig:
         self.firmwares: list[AxisFirmware] = []
         for axis, nid in enumerate(node_ids):
             board = Board()
-            board.rdc = (lambda a=axis: self.plant.read_resolver(a))
+            board.rdc = self._rdc_reader(axis)
             self.firmwares.append(AxisFirmware(nid, board))
         self._own_ids = {int(code) + nid for nid in node_ids for code in _AXIS_TX_CODES}
         self._pending: list[tuple[int, int, int, int, bytes]] = []  # (due, seq, axis, id, data)
@@ -59,6 +59,14 @@ class Rig:
         self.frames_in = 0  #: frames received from the bus (not from our own axes)
         self.frames_ignored = 0  #: error, remote and extended-id frames dropped by the filters
         self._flush_tx()
+
+    def _rdc_reader(self, axis: int) -> Callable[[], int]:
+        plant = self.plant
+
+        def read() -> int:
+            return plant.read_resolver(axis)
+
+        return read
 
     # -------------------------------------------------------------- time
     def advance_to(self, tick: int) -> None:

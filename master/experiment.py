@@ -204,7 +204,7 @@ class Experiment:
         return MovementResult(
             mv.name, scheme, float(np.max(tip)),
             (float(jerr[imax[0], 0]), float(jerr[imax[1], 1])),
-            t.tolist(), [tuple(map(float, r)) for r in jerr], tip.tolist(),
+            t.tolist(), [(float(r[0]), float(r[1])) for r in jerr], tip.tolist(),
         )
 
     async def run_all(self) -> list[MovementResult]:

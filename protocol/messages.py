@@ -17,7 +17,7 @@ from typing import Any, ClassVar, Union
 import cantools
 
 from protocol.errors import DecodeError, EncodeError
-from protocol.ids import MASTER_NODE_ID, FunctionCode
+from protocol.ids import FunctionCode
 
 #: Protocol version carried in IDENTITY (major must match; minor may differ).
 PROTOCOL_VERSION: tuple[int, int] = (1, 0)
@@ -190,15 +190,16 @@ class SdoResponse:
     }
 
 
-Frame = Union[Nmt, Sync, Heartbeat, Emcy, Feedback, Demand, Mode, Move, Identity, SdoRequest,
-              SdoResponse]
+Frame = Union[  # noqa: UP007  (a runtime alias; `X | Y` of classes needs 3.10 at import)
+    Nmt, Sync, Heartbeat, Emcy, Feedback, Demand, Mode, Move, Identity, SdoRequest, SdoResponse
+]
 
 _BROADCAST = (Nmt, Sync)
 _PER_NODE = (Heartbeat, Emcy, Feedback, Demand, Mode, Move, Identity, SdoRequest, SdoResponse)
 _BY_CODE: dict[int, type] = {int(c.CODE): c for c in _PER_NODE}
 
 
-def _message_for(cls: type, node: int) -> Any:
+def _message_for(cls: Any, node: int) -> Any:
     db = database()
     if cls in _BROADCAST:
         return db.get_message_by_name(cls.NAME)
@@ -214,7 +215,7 @@ def can_id_of(frame: Frame) -> int:
     """The 11-bit id a frame travels with."""
     if isinstance(frame, _BROADCAST):
         return int(frame.CODE)
-    node = frame.node  # type: ignore[union-attr]
+    node = int(frame.node)
     if not 1 <= node <= 127:
         raise EncodeError(f"node id must be 1..127 in {type(frame).__name__}, but got {node}")
     return int(frame.CODE) + node
@@ -239,7 +240,7 @@ def decode(can_id: int, data: bytes | bytearray) -> Frame:
         raise DecodeError(f"id 0x{can_id:X} is not an 11-bit identifier")
     if len(data) != FRAME_DLC:
         raise DecodeError(f"id 0x{can_id:03X}: expected {FRAME_DLC} data bytes, got {len(data)}")
-    cls: type
+    cls: Any
     node = can_id & 0x7F
     if can_id == int(FunctionCode.NMT):
         cls, node = Nmt, 0
@@ -250,8 +251,6 @@ def decode(can_id: int, data: bytes | bytearray) -> Frame:
         if node == 0 or code not in _BY_CODE:
             raise DecodeError(f"unknown id 0x{can_id:03X}")
         cls = _BY_CODE[code]
-        if cls is Heartbeat and node == MASTER_NODE_ID:
-            pass
     msg = _message_for(cls, node)
     try:
         raw = msg.decode(bytes(data), decode_choices=False, scaling=False)
@@ -270,4 +269,5 @@ def decode(can_id: int, data: bytes | bytearray) -> Frame:
         kwargs[field] = bool(v) if ftype in ("bool", bool) else v
     if cls not in _BROADCAST:
         kwargs["node"] = node
-    return cls(**kwargs)  # type: ignore[no-any-return]
+    frame: Frame = cls(**kwargs)
+    return frame

@@ -21,12 +21,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for mod in SUBCOMMANDS:
         mod.register(sub)
-    try:
-        from hil.cli import study_cmd
-    except ImportError:
-        pass
-    else:
-        study_cmd.register(sub)
     return parser
 
 

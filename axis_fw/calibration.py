@@ -12,16 +12,22 @@ import math
 
 from axis_fw.commutation import ELECTRICAL_PERIOD_COUNTS, offset_from_equilibrium
 
-#: Field angles applied in turn [16-bit electrical]: A_f = 5 deg, then +-90 deg around it, so the
-#: rotor swings at most 15 deg mechanical from its start and returns.
-CAL_ANGLES: tuple[int, ...] = (910, 17294, 910, 50062, 910)
-#: Minimum dwell per angle [cycles of 1.5 kHz] (0.4 s) and the settling test window (0.1 s).
-MIN_DWELL_CYCLES: int = 600
-SETTLE_WINDOW_CYCLES: int = 150
-#: Settled when the position moved less than this over the window [counts].
-SETTLE_COUNTS: int = 6
-#: Give up after this long at one angle [cycles] (4 s).
-MAX_DWELL_CYCLES: int = 6000
+#: Field angles applied in turn [16-bit electrical, multiples of 32 so that the sine table's 11-bit
+#: input represents them exactly]: A_f = 4.9 deg, A_f + 90 deg, A_f again, so the
+#: rotor swings 15 deg mechanical and returns (N = 3 equilibria are averaged). Each swing rings
+#: down with the time constant 2 J_eff / b_h ~ 0.5 s, so one equilibrium takes 2 to 3 s.
+CAL_ANGLES: tuple[int, ...] = (896, 17280, 896)
+#: Minimum dwell per angle [cycles of 1.5 kHz] (0.7 s, ramp included) and the settling test
+#: window (0.3 s, about one period of the ringing).
+MIN_DWELL_CYCLES: int = 1050
+SETTLE_WINDOW_CYCLES: int = 450
+#: Settled when the mean position of two windows in a row moved less than this from the window
+#: before [counts]; the candidate is then that window's mean (it averages out resolver noise and ringing).
+SETTLE_COUNTS: float = 4.0
+#: Give up after this long at one angle [cycles] (8 s).
+MAX_DWELL_CYCLES: int = 12000
+#: The swing between two angles is a ramp of this long [cycles] (0.5 s).
+RAMP_CYCLES: int = 750
 
 
 class Calibrator:
@@ -30,13 +36,28 @@ class Calibrator:
     def __init__(self) -> None:
         self.step = 0
         self.cycles = 0
-        self.window_start_pos = 0
+        self._window_sum = 0.0  # sum of the 16-bit positions over the window, unwrapped
+        self._window_ref = 0
+        self._prev_mean = -1e9
+        self._quiet = 0  # consecutive windows that moved less than SETTLE_COUNTS
         self.candidates: list[float] = []
         self.failed = False
         self.done = False
 
     @property
     def angle16(self) -> int:
+        """The field angle to apply now: the step's angle, reached by a slow ramp from the previous
+        one (a quasi-static swing rings far less than a jump)."""
+        target = CAL_ANGLES[min(self.step, len(CAL_ANGLES) - 1)]
+        if self.step == 0:
+            return target
+        prev = CAL_ANGLES[self.step - 1]
+        d = ((target - prev + 32768) & 0xFFFF) - 32768
+        frac = min(1.0, self.cycles / RAMP_CYCLES)
+        return (prev + int(round(d * frac))) & 0xFFE0
+
+    @property
+    def _step_angle(self) -> int:
         return CAL_ANGLES[min(self.step, len(CAL_ANGLES) - 1)]
 
     def update(self, position16: int, position_unwrapped: int) -> None:
@@ -45,12 +66,20 @@ class Calibrator:
             return
         self.cycles += 1
         if self.cycles % SETTLE_WINDOW_CYCLES == 1:
-            self.window_start_pos = position_unwrapped
-        if self.cycles >= MIN_DWELL_CYCLES and self.cycles % SETTLE_WINDOW_CYCLES == 0:
-            if abs(position_unwrapped - self.window_start_pos) <= SETTLE_COUNTS:
-                self.candidates.append(offset_from_equilibrium(position16, self.angle16))
+            self._window_sum = 0.0
+            self._window_ref = position16
+        self._window_sum += ((position16 - self._window_ref + 32768) & 0xFFFF) - 32768
+        if self.cycles % SETTLE_WINDOW_CYCLES == 0:
+            mean16 = self._window_ref + self._window_sum / SETTLE_WINDOW_CYCLES
+            moved = abs(((mean16 - self._prev_mean + 32768) % 65536) - 32768)
+            self._prev_mean = mean16
+            self._quiet = self._quiet + 1 if moved <= SETTLE_COUNTS else 0
+            if self.cycles >= MIN_DWELL_CYCLES and self._quiet >= 2:
+                self.candidates.append(offset_from_equilibrium(mean16, self._step_angle))
                 self.step += 1
                 self.cycles = 0
+                self._prev_mean = -1e9
+                self._quiet = 0
                 if self.step >= len(CAL_ANGLES):
                     self.done = True
                 return

@@ -48,7 +48,7 @@ def _clamp(d: int) -> int:
     return 0 if d < 0 else (D_MAX if d > D_MAX else d)
 
 
-def offset_from_equilibrium(position16: int, applied_angle16: int,
+def offset_from_equilibrium(position16: float, applied_angle16: int,
                             pole_pairs: int = POLE_PAIRS) -> float:
     """RotOffset candidate [counts, 0 <= r < one electrical period] from one field equilibrium.
 

@@ -21,6 +21,6 @@ POSITION_MAX: int = 30948
 #: Dangerflag margin beyond a soft limit [counts] (5 deg).
 DANGER_MARGIN: int = 910
 #: Phase amplitude used by CALIBRATE [demand counts].
-CAL_DEMAND: int = 6000
+CAL_DEMAND: int = 12000
 #: Controlled stop after master-heartbeat loss: hold position this long before FAULT [ticks] (0.5 s).
 STOP_HOLD_TICKS: int = 12000

@@ -73,19 +73,24 @@ class Experiment:
             for idx, v in zip((Obj.IJ_B1, Obj.IJ_A1, Obj.IJ_A2, Obj.IJ_A3), c):
                 await self.master.write(nid, idx, v)
 
-    async def commission(self, timeout_s: float = 20.0) -> dict[int, int]:
-        """RotOffset commissioning of both axes (CALIBRATE mode); returns RotOffset per node."""
+    async def commission(self, timeout_s: float = 15.0) -> dict[int, int]:
+        """RotOffset commissioning (CALIBRATE mode), one axis at a time so that the swings of one
+        do not keep the other ringing; returns RotOffset per node."""
         mst = self.master
         for nid in self.nodes:
+            mst.set_mode(nid, AxisMode.IDLE)
+        for nid in self.nodes:
             mst.set_mode(nid, AxisMode.CALIBRATE)
-        await mst.sleep(0.02)
-        t_end = mst.clock.now() + timeout_s
-        while mst.clock.now() < t_end:
-            _, fb = await mst.sync()
-            await mst.end_of_period()
-            if all(f.calibrated and f.mode == AxisMode.IDLE for f in fb.values()):
-                return {nid: int(await mst.read(nid, Obj.ROT_OFFSET)) for nid in self.nodes}
-        raise ProtocolError(f"commissioning did not finish within {timeout_s} s")
+            await mst.sleep(0.02)
+            t_end = mst.clock.now() + timeout_s
+            while True:
+                if mst.clock.now() > t_end:
+                    raise ProtocolError(f"axis {nid}: commissioning did not finish in {timeout_s} s")
+                _, fb = await mst.sync()
+                await mst.end_of_period()
+                if fb[nid].calibrated and fb[nid].mode == AxisMode.IDLE:
+                    break
+        return {nid: int(await mst.read(nid, Obj.ROT_OFFSET)) for nid in self.nodes}
 
     async def move_home(self, duration_s: float = 1.0) -> None:
         """IJ move of both joints to (0, 0) and settle."""

@@ -1,0 +1,103 @@
+"""The plant: lumped parameters, reduction to Eq 2-62/2-65 under ideal commutation, energy balance."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hil.physical import RigParams, lumped_theta
+from hil.plant import Plant
+from hil.plant.motor import Motor
+from master.models import THETA_TABLE_3_3, Theta, inverse_sc
+
+TABLE_3_3 = THETA_TABLE_3_3.as_array()
+
+
+def test_lumped_theta_within_half_percent_of_table_3_3() -> None:
+    """Θ from Table 3.1 / Table 2.3 (errata 4) is Table 3.3 within 0.5 %."""
+    theta = np.array(lumped_theta(RigParams()))
+    assert np.all(np.abs(theta / TABLE_3_3 - 1) < 0.005), theta
+
+
+def ideal_duties(motor: Motor, A: float, u_counts: float, kappa: float) -> tuple[float, float, float]:
+    """Ideally commutated phase duties for demand ``u_counts`` (field 90 deg ahead of the rotor)."""
+    th = motor.theta_e(A) + math.pi / 2
+    v = [kappa * u_counts * math.sin(th - k * 2 * math.pi / 3) for k in range(3)]
+    return tuple(0.5 + x / motor.Vs for x in v)  # type: ignore[return-value]
+
+
+def test_ideal_commutation_motor_is_eq_2_62() -> None:
+    """T = Ch U - bh Ȧ (Eq 2-62) for the three-phase motor driven ideally."""
+    p = RigParams()
+    mot = Motor(p.motor, 0.7)
+    rng = np.random.default_rng(1)
+    for _ in range(200):
+        A, W, U = rng.uniform(-3, 3), rng.uniform(-5, 5), rng.uniform(-26000, 26000)
+        T, *_ = mot.static(A, W, ideal_duties(mot, A, U, p.motor.kappa))
+        ref = p.motor.Ch * U - p.motor.bh * W
+        assert T == pytest.approx(ref, rel=1e-9, abs=1e-9)
+
+
+def test_ideal_commutation_plant_equals_eq_2_65() -> None:
+    """The plant's accelerations under ideal commutation satisfy Eq 2-65 with the Θ its physical
+    parameters imply (which are Table 3.3's within 0.5 %, test above): the input that Eq 2-65
+    infers from the plant's motion is U within 0.5 %."""
+    p = RigParams()
+    theta = Theta(*lumped_theta(p))
+    plant = Plant(p)
+    rng = np.random.default_rng(2)
+    worst = 0.0
+    for _ in range(300):
+        A = rng.uniform(-1.5, 1.5, 2)
+        W = rng.uniform(-4, 4, 2)
+        U = rng.uniform(-26000, 26000, 2)
+        d1 = ideal_duties(plant.motors[0], A[0], U[0], p.motor.kappa)
+        d2 = ideal_duties(plant.motors[1], A[1], U[1], p.motor.kappa)
+        x = [A[0], A[1], W[0], W[1], 0, 0, 0, 0, 0, 0, 0, 0]
+        dx = plant._deriv(x, d1, d2)
+        acc = np.array(dx[2:4])
+        u_model = inverse_sc(theta, A, W, acc)
+        worst = max(worst, float(np.max(np.abs(u_model - U) / np.maximum(np.abs(U), 1000.0))))
+    assert worst < 0.005, worst
+
+
+@pytest.mark.parametrize("inductance", [False, True])
+def test_energy_balance(inductance: bool) -> None:
+    """Electrical energy in = ΔKE + ΔE_L + copper loss + friction loss + stop loss (0.1 %)."""
+    p = RigParams(inductance=inductance, resolver_noise_bits=0)
+    plant = Plant(p)
+    ke0 = plant.kinetic_energy()
+    h = 2 / 24000
+    for k in range(12000):  # 1 s: a rotating field of varying amplitude drives both motors
+        t = k * h
+        d1 = tuple(0.5 + 0.3 * math.sin(2 * math.pi * 3 * t) * math.sin(40 * t - i * 2.094)
+                   for i in range(3))
+        d2 = tuple(0.5 + 0.25 * math.sin(30 * t + 1 - i * 2.094) for i in range(3))
+        plant.step(h, d1, d2)  # type: ignore[arg-type]
+    s = plant.state
+    lhs = s.E_in
+    rhs = plant.kinetic_energy() - ke0 + plant.inductive_energy() + s.E_cu + s.E_fric + s.E_stop
+    assert s.E_in > 10.0
+    assert abs(lhs - rhs) / s.E_in < 1e-3
+
+
+def test_hard_stop_holds_the_arm() -> None:
+    """Driven into the stop, the shoulder stays within a degree of it."""
+    p = RigParams(resolver_noise_bits=0)
+    plant = Plant(p)
+    h = 2 / 24000
+    for _ in range(24000):
+        d1 = ideal_duties(plant.motors[0], plant.state.A1, 26000, p.motor.kappa)
+        plant.step(h, d1, None)
+    assert math.degrees(plant.state.A1) < math.degrees(p.stop_A1_rad[1]) + 1.0
+    assert math.degrees(plant.state.A1) > math.degrees(p.stop_A1_rad[1]) - 0.5
+
+
+def test_resolver_noise_is_bounded() -> None:
+    p = RigParams()
+    plant = Plant(p, seed=5)
+    reads = np.array([plant.read_resolver(0) for _ in range(5000)])
+    r = ((reads + 32768) % 65536) - 32768
+    assert r.min() >= -4 and r.max() <= 4 and len(set(r.tolist())) == 9

@@ -50,7 +50,7 @@ def test_ideal_commutation_plant_equals_eq_2_65() -> None:
     rng = np.random.default_rng(2)
     worst = 0.0
     for _ in range(300):
-        A = rng.uniform(-1.5, 1.5, 2)
+        A = rng.uniform(-1.2, 1.2, 2)  # inside the hard stops
         W = rng.uniform(-4, 4, 2)
         U = rng.uniform(-26000, 26000, 2)
         d1 = ideal_duties(plant.motors[0], A[0], U[0], p.motor.kappa)

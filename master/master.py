@@ -25,6 +25,7 @@ from protocol.errors import (
     ProtocolError,
 )
 from protocol.ids import MASTER_NODE_ID
+from protocol.messages import PROTOCOL_VERSION
 from protocol.objects import from_raw, to_raw
 from protocol.states import AxisMode, NmtCommand, NodeState
 from protocol.timing import DEFAULT_HEARTBEAT_MS, FEEDBACK_WINDOW_US
@@ -143,11 +144,10 @@ class Master:
         for ax in self.axes.values():
             if ax.identity is None:
                 raise ProtocolError(f"axis {ax.node_id} did not answer discovery within {timeout_s} s")
-            if ax.identity.protocol_major != m.PROTOCOL_VERSION[0]:
+            if ax.identity.protocol_major != PROTOCOL_VERSION[0]:
                 raise ProtocolError(
                     f"axis {ax.node_id} speaks protocol {ax.identity.protocol_major}."
-                    f"{ax.identity.protocol_minor}, the master {m.PROTOCOL_VERSION[0]}."
-                    f"{m.PROTOCOL_VERSION[1]}"
+                    f"{ax.identity.protocol_minor}, the master {PROTOCOL_VERSION[0]}.{PROTOCOL_VERSION[1]}"
                 )
 
     async def sdo(self, node: int, op: int, index: int, value: float | int = 0,

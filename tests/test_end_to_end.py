@@ -1,0 +1,172 @@
+"""Rig and master together over python-can buses (the in-process virtual bus by default)."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+from pathlib import Path
+
+import can
+import pytest
+
+from hil.buses import fresh_virtual_channel
+from hil.cli import main
+from hil.clock import LockstepClock
+from hil.rig import Rig
+from hil.session import SessionConfig, run_session
+from master.experiment import Experiment
+from master.master import Master
+from master.trajectories import MOVEMENTS
+from protocol import messages as m
+from protocol.faults import FaultCode
+from protocol.states import AxisMode, NodeState
+
+
+async def short_job(mst: Master, rig: Rig) -> list[int]:
+    """Configure, then cycles in VOLTAGE mode (zero demand: the arm rests, the resolver noise
+    depends on the seed); returns the positions seen."""
+    await Experiment(mst).configure()
+    for nid in mst.axes:
+        mst.set_mode(nid, AxisMode.VOLTAGE)
+    seen = []
+    for _ in range(40):
+        counter, fb = await mst.sync()
+        seen.append(fb[1].position)
+        for nid in mst.axes:
+            mst.send(m.Demand(nid, counter, 0))
+        await mst.end_of_period()
+    return seen
+
+
+def test_lockstep_logs_are_byte_identical(tmp_path: Path) -> None:
+    """Same inputs and seed: byte-identical candump logs; another seed: a different log."""
+    logs = []
+    for i, seed in enumerate((7, 7, 8)):
+        path = tmp_path / f"run{i}.log"
+        run_session(SessionConfig(seed=seed, log_path=str(path)), short_job)
+        logs.append(path.read_bytes())
+    assert logs[0] == logs[1]
+    assert logs[0] != logs[2]
+    assert len(logs[0].splitlines()) > 200
+
+
+@pytest.mark.parametrize("ext", [".asc", ".blf"])
+def test_other_log_formats(tmp_path: Path, ext: str) -> None:
+    path = tmp_path / f"run{ext}"
+    run_session(SessionConfig(seed=1, log_path=str(path)), short_job)
+    reader = can.LogReader(str(path))
+    frames = list(reader)
+    assert len(frames) > 200
+    assert any(f.arbitration_id == 0x080 for f in frames)  # SYNC
+
+
+def test_master_leaves_axes_safe_on_error() -> None:
+    """An exception in the job still sends IDLE + PRE-OPERATIONAL: power stages off."""
+    holder: dict[str, Rig] = {}
+
+    async def failing(mst: Master, rig: Rig) -> None:
+        holder["rig"] = rig
+        for nid in mst.axes:
+            mst.set_mode(nid, AxisMode.VOLTAGE)
+        await mst.sync()
+        raise RuntimeError("boom")
+
+    with pytest.raises(RuntimeError, match="boom"):
+        run_session(SessionConfig(), failing)
+    rig = holder["rig"]
+    for fw in rig.firmwares:
+        assert fw.state == NodeState.PRE_OPERATIONAL
+        assert fw.board.duties() is None
+
+
+def test_malformed_frame_over_the_bus_is_counted_and_the_loop_goes_on() -> None:
+    async def job(mst: Master, rig: Rig) -> tuple[int, int, list[int]]:
+        await mst.sync()
+        await mst.end_of_period()
+        mst.bus.send(can.Message(arbitration_id=0x201, data=b"\x01", is_extended_id=False))
+        mst.bus.send(can.Message(arbitration_id=0x502, data=bytes(8), is_extended_id=False))
+        await mst.end_of_period()
+        _, fb = await mst.sync()
+        await mst.end_of_period()
+        faults = [e.fault for ax in mst.axes.values() for e in ax.emcys]
+        return fb[1].rx_errors, fb[2].rx_errors, faults
+
+    rx1, rx2, faults = run_session(SessionConfig(), job)
+    assert (rx1, rx2) == (1, 1)
+    assert faults.count(FaultCode.RX_MALFORMED) == 2
+
+
+def test_discovery_checks_protocol_version(monkeypatch: pytest.MonkeyPatch) -> None:
+    import master.master
+    from protocol.errors import ProtocolError
+
+    monkeypatch.setattr(master.master, "PROTOCOL_VERSION", (9, 0))
+
+    async def job(mst: Master, rig: Rig) -> None:
+        return None
+
+    with pytest.raises(ProtocolError, match="protocol 1.0"):
+        run_session(SessionConfig(), job)
+
+
+@pytest.mark.asyncio
+async def test_lockstep_clock_drives_the_rig() -> None:
+    """The master's sleep is what advances virtual time; nothing waits on the wall clock."""
+    ch = fresh_virtual_channel()
+    buses = [can.Bus(interface="virtual", channel=ch) for _ in range(3)]
+    try:
+        rig = Rig(buses[:2])
+        clock = LockstepClock(rig)
+        mst = Master(buses[2], clock)
+        async with asyncio.timeout(10):
+            await mst.discover()
+            assert clock.now() == pytest.approx(0.5, abs=1e-3)
+            await mst.start()
+            t0 = clock.now()
+            for _ in range(10):
+                await mst.sync()
+                await mst.end_of_period()
+            assert clock.now() - t0 == pytest.approx(0.1, abs=1e-3)
+    finally:
+        for b in buses:
+            b.shutdown()
+
+
+def test_run_meets_table_5_6_acceptance(tmp_path: Path) -> None:
+    """`python -m hil run --json`: every movement under both schemes; FDC <= IJ / 5."""
+    out = tmp_path / "out.json"
+    assert main(["run", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    mv = doc["movements"]
+    assert {(r["name"], r["scheme"].split("-")[0]) for r in mv} == {
+        (x.name, s) for x in MOVEMENTS for s in ("ij", "fdc")}
+    for r in mv:
+        assert len(r["max_joint_error_deg"]) == 2
+        assert r["scheme"] in ("ij", "fdc-pd", "fdc-vd")
+    for x in MOVEMENTS:
+        ij = next(r for r in mv if r["name"] == x.name and r["scheme"] == "ij")
+        fdc = next(r for r in mv if r["name"] == x.name and r["scheme"].startswith("fdc"))
+        assert fdc["max_tip_error_mm"] <= ij["max_tip_error_mm"] / 5
+
+
+@pytest.mark.parametrize("argv,needle", [
+    (["run", "--interface", "nope"], "--interface"),
+    (["run", "--fdc", "xx"], "--fdc: got 'xx'; accepted: pd, vd"),
+    (["run", "--log", "x.txt"], "--log: unsupported extension '.txt'; accepted: .log, .asc, .blf"),
+    (["run", "--rate", "-3"], "--rate: must be > 0"),
+])
+def test_bad_cli_arguments_name_the_argument(argv: list[str], needle: str,
+                                              capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert err.startswith("error: ") and needle in err
+    assert "Traceback" not in err
+
+
+@pytest.mark.socketcan
+@pytest.mark.skipif(not os.path.exists("/sys/class/net/vcan0"), reason="no vcan0 on this machine")
+def test_short_job_on_socketcan() -> None:
+    """The same scenario over Linux SocketCAN (vcan0)."""
+    seen = run_session(SessionConfig(interface="socketcan", channel="vcan0"), short_job)
+    assert len(seen) == 40

@@ -11,6 +11,7 @@ from hil.buses import can_log, node_buses
 from hil.clock import LockstepClock, RealTimeClock
 from hil.physical import RigParams
 from hil.rig import Rig
+from master.clock import WallClock
 from master.master import Master
 
 T = TypeVar("T")
@@ -25,11 +26,16 @@ class SessionConfig:
     period_s: float = 0.01
     log_path: str | None = None
     params: RigParams = RigParams()
+    #: the axes are elsewhere (``python -m hil rig`` in another process, or real boards): no rig
+    #: here, and the master runs on the wall clock
+    external_rig: bool = False
 
 
-def run_session(cfg: SessionConfig, job: Callable[[Master, Rig], Awaitable[T]]) -> T:
+def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]]) -> T:
     """Build buses, rig, clock and master; discover and start the axes; run ``job``; always leave
     the axes safe."""
+    if cfg.external_rig:
+        return _run_external(cfg, job)
     with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
         rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None)
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
@@ -41,6 +47,24 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig], Awaitable[T]]) 
                 await mst.discover()
                 await mst.start()
                 return await job(mst, rig)
+            finally:
+                await mst.safe_stop()
+
+        return asyncio.run(main())
+
+
+def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]]) -> T:
+    if cfg.log_path is not None:
+        raise ValueError("--log: only available with the embedded rig (use candump on the bus)")
+    with node_buses(cfg.interface, cfg.channel, 1) as buses:
+
+        async def main() -> T:
+            mst = Master(buses[0], WallClock(), period_s=cfg.period_s)
+            try:
+                await mst.sleep(0.01)
+                await mst.discover()
+                await mst.start()
+                return await job(mst, None)
             finally:
                 await mst.safe_stop()
 

@@ -24,6 +24,8 @@ def register(sub: Any) -> None:
     p.add_argument("--log", dest="log_path", default=None,
                    help="write the CAN traffic (.log candump, .asc, .blf)")
     p.add_argument("--realtime", action="store_true", help="pace to the wall clock (not lockstep)")
+    p.add_argument("--external-rig", action="store_true",
+                   help="no rig here: face `python -m hil rig` (or real boards) on the bus, in real time")
     p.add_argument("--fdc", default="pd", help="FDC model: pd or vd (default pd)")
     p.add_argument("--rate", type=float, default=100.0, help="master SYNC rate [Hz] (default 100)")
     p.set_defaults(func=run)
@@ -35,13 +37,14 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--fdc: got {args.fdc!r}; accepted: {', '.join(FDC_CHOICES)}")
     rate = positive_float("--rate", args.rate)
     cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
-                        realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path)
+                        realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path,
+                        external_rig=args.external_rig)
     exp_cfg = ExperimentConfig(fdc=args.fdc)
     wall0 = time.perf_counter()
 
-    async def job(mst: Master, rig: Rig) -> tuple[list[MovementResult], float]:
+    async def job(mst: Master, rig: Rig | None) -> tuple[list[MovementResult], float]:
         results = await Experiment(mst, exp_cfg).run_all()
-        return results, rig.time_s
+        return results, mst.clock.now()
 
     results, virtual_s = run_session(cfg, job)
     wall = time.perf_counter() - wall0

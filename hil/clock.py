@@ -44,9 +44,10 @@ class RealTimeClock:
         return self.rig.now * TICK_S
 
     async def sleep_until(self, t_s: float) -> None:
-        while self.now() < t_s:
-            step_to = min(t_s, self.now() + self.chunk_s)
-            self.rig.advance_to(int(round(step_to * TICK_HZ)))
+        target = int(round(t_s * TICK_HZ))
+        chunk = max(1, int(round(self.chunk_s * TICK_HZ)))
+        while self.rig.now < target:
+            self.rig.advance_to(min(target, self.rig.now + chunk))
             lag = (time.monotonic() - self._t0) - self.now()
             if lag > self.max_lag_s:
                 raise ClockOverrunError(

@@ -1,0 +1,61 @@
+"""The real-time clock paces the rig to the wall clock (faked here: tests never sleep)."""
+
+from __future__ import annotations
+
+import asyncio
+
+import can
+import pytest
+
+import hil.clock
+from hil.buses import fresh_virtual_channel
+from hil.clock import RealTimeClock
+from hil.rig import Rig
+from protocol.errors import ClockOverrunError
+
+
+class FakeWall:
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.compute_cost = 0.0  # wall time each rig chunk "takes"
+
+    def monotonic(self) -> float:
+        return self.t
+
+    async def sleep(self, dt: float) -> None:
+        self.t += max(dt, 0.0)
+
+
+@pytest.fixture
+def rig():  # type: ignore[no-untyped-def]
+    ch = fresh_virtual_channel()
+    buses = [can.Bus(interface="virtual", channel=ch) for _ in range(2)]
+    yield Rig(buses)
+    for b in buses:
+        b.shutdown()
+
+
+def test_realtime_clock_sleeps_until_the_wall_catches_up(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    wall = FakeWall()
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    clock = RealTimeClock(rig)
+    asyncio.run(clock.sleep_until(0.05))
+    assert clock.now() == pytest.approx(0.05, abs=1e-4)
+    assert wall.t == pytest.approx(0.05, abs=1e-3)  # virtual time never ran ahead of the wall
+
+
+def test_realtime_clock_raises_when_too_slow(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    wall = FakeWall()
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    clock = RealTimeClock(rig, max_lag_s=0.01)
+    original = rig.advance_to
+
+    def slow(tick: int) -> None:
+        original(tick)
+        wall.t += 0.005  # every 1 ms chunk costs 5 ms of wall time
+
+    monkeypatch.setattr(rig, "advance_to", slow)
+    with pytest.raises(ClockOverrunError, match="too slow for real time"):
+        asyncio.run(clock.sleep_until(0.1))

@@ -1,7 +1,11 @@
 """Control laws of chapters 4 and 5 that the master runs each sample.
 
+* independent joint control with and without velocity reference (Eqs 4-9..4-15, errata 10);
+* feedforward compensation FF (Eq 4-17);
 * FDC with model VD (Eqs 4-22..4-28, gains Eq 4-27, errata 11);
-* FDC with model PD (Eqs 4-34..4-37 / Eq 5-2, gains by errata 12).
+* FDC with model PD (Eqs 4-34..4-37 with 3 gains, or Eq 5-2 with 4; gains by errata 12).
+
+Open-loop inverse dynamics (SC, GD, VD, PD) are the model functions of ``master.models``.
 
 Each law is an object with ``demand(...)`` returning U(k) [counts, 2 joints]; the same objects are
 used over CAN and in the simulation studies.
@@ -14,7 +18,7 @@ from collections import deque
 
 import numpy as np
 
-from master.models import Theta, four_point_velocity, inverse_pd, inverse_vd
+from master.models import Theta, coriolis_ratio, four_point_velocity, inverse_pd, inverse_vd
 
 
 def fdc_vd_gains(pole: float) -> tuple[float, float]:
@@ -54,7 +58,8 @@ class FdcVd:
 
 
 class FdcPd:
-    """Full dynamic compensation with model PD (Eq 5-2 + Eq 4-35): positions only."""
+    """Full dynamic compensation with model PD: positions only. ``n_gains`` = 3 is Eq 4-34
+    (chapter 4), 4 is Eq 5-2 (chapter 5)."""
 
     name = "fdc-pd"
 
@@ -67,12 +72,13 @@ class FdcPd:
     def reset(self, A0: np.ndarray | None = None) -> None:
         a = np.zeros(2) if A0 is None else np.asarray(A0, dtype=float)
         self.A_hist: deque[np.ndarray] = deque([a.copy() for _ in range(4)], maxlen=4)  # k..k-3
-        self.E_hist: deque[np.ndarray] = deque([np.zeros(2) for _ in range(4)], maxlen=4)
+        self.E_hist: deque[np.ndarray] = deque([np.zeros(2) for _ in range(len(self.gains))],
+                                               maxlen=len(self.gains))
 
     def demand(self, A: np.ndarray, Ad: np.ndarray, Ad_next: np.ndarray) -> np.ndarray:
         """U(k) from the measured A(k), desired A_d(k) and A_d(k+1)."""
         self.A_hist.appendleft(np.asarray(A, dtype=float))
-        self.E_hist.appendleft(np.asarray(Ad, dtype=float) - A)
+        self.E_hist.appendleft(np.asarray(Ad, dtype=float) - A)  # E(k), E(k-1), ...
         a_star = np.asarray(Ad_next, dtype=float).copy()
         for k, e in zip(self.gains, self.E_hist):
             a_star = a_star + k * e  # Eq 5-2
@@ -83,3 +89,68 @@ class FdcPd:
 def velocity_from_positions(hist: deque[np.ndarray], dt: float) -> np.ndarray:
     """Four-point velocity (Eq 4-32) of the newest sample in a k, k-1, k-2, k-3 history."""
     return np.asarray(four_point_velocity(hist[0], hist[1], hist[2], hist[3], dt))
+
+
+# ----------------------------------------------------------------- independent joint control (4.3)
+def ij_alphas(theta_inertia: float, theta_friction: float, dt: float) -> tuple[float, float]:
+    """Eq 4-8: α_i1, α_i2 of the decoupled joint model Ȧ(z) = α2/(z + α1) U(z)."""
+    den = 2 * theta_inertia + dt * theta_friction
+    return (-2 * theta_inertia + dt * theta_friction) / den, 2 * dt / den
+
+
+def ij_gains(theta_inertia: float, theta_friction: float, dt: float, z1: float = 0.778,
+             z2: float | None = None) -> tuple[float, float]:
+    """Eq 4-15: (Kp, Kv) placing the poles at z1, z2 (Table 4.1 for z1 = z2 = 0.778, 5 ms)."""
+    z2 = z1 if z2 is None else z2
+    a1, a2 = ij_alphas(theta_inertia, theta_friction, dt)
+    kp = (z1 * z2 - (z1 + z2) + 1) / (2 * a2)
+    kv = (1 - (z1 + z2) - z1 * z2 - 2 * a1) / (2 * a2)
+    return kp, kv
+
+
+class IndependentJoint:
+    """Eqs 4-9 / 4-10 (errata 10): U = (2/Δt) Kp (A_d - A) + Kv (Ȧ_d - Ȧ) with velocity reference,
+    or U = (2/Δt) Kp (A_d - A) - Kv Ȧ without."""
+
+    name = "ij"
+
+    def __init__(self, theta: Theta, dt: float, pole: float = 0.778,
+                 velocity_reference: bool = True) -> None:
+        g1 = ij_gains(theta.t1, theta.t4, dt, pole)
+        g2 = ij_gains(theta.t3, theta.t5, dt, pole)
+        self.kp = np.array([g1[0], g2[0]])
+        self.kv = np.array([g1[1], g2[1]])
+        self.dt = dt
+        self.velocity_reference = velocity_reference
+
+    def demand(self, A: np.ndarray, W: np.ndarray, Ad: np.ndarray, Wd: np.ndarray) -> np.ndarray:
+        wref = Wd if self.velocity_reference else 0.0 * Wd
+        return np.asarray((2.0 / self.dt) * self.kp * (Ad - A) + self.kv * (wref - W))
+
+
+def feedforward_coupling(theta: Theta, Ad0: np.ndarray, Ad1: np.ndarray, Wd0: np.ndarray,
+                         Wd1: np.ndarray, dt: float) -> np.ndarray:
+    """Eq 4-17b: the coupling (Θ2) terms of model VD evaluated on the desired trajectory."""
+    C0 = math.cos(Ad0[1] - Ad0[0])
+    C1 = math.cos(Ad1[1] - Ad1[0])
+    r = float(np.asarray(coriolis_ratio(Ad0[None, :], Ad1[None, :]))[0])
+    c = 0.5 * theta.t2 * (Wd1[0] * Wd0[1] + Wd0[0] * Wd1[1]) * r
+    u1 = theta.t2 * (C1 * Wd1[1] - C0 * Wd0[1]) / dt - c
+    u2 = theta.t2 * (C1 * Wd1[0] - C0 * Wd0[0]) / dt + c
+    return np.array([u1, u2])
+
+
+class Feedforward:
+    """FF, Eq 4-17: U = U_f + Kv Ė + (2/Δt) Kp E, the IJ servo plus off-line coupling terms."""
+
+    name = "ff"
+
+    def __init__(self, theta: Theta, dt: float, pole: float = 0.778) -> None:
+        self.theta = theta
+        self.dt = dt
+        self.ij = IndependentJoint(theta, dt, pole, velocity_reference=True)
+
+    def demand(self, A: np.ndarray, W: np.ndarray, Ad: np.ndarray, Wd: np.ndarray,
+               Ad_next: np.ndarray, Wd_next: np.ndarray) -> np.ndarray:
+        uf = feedforward_coupling(self.theta, Ad, Ad_next, Wd, Wd_next, self.dt)
+        return np.asarray(uf + self.ij.demand(A, W, Ad, Wd))

@@ -90,3 +90,37 @@ def splined_cubic(t_s: np.ndarray | float, start: float, delta: float, duration_
     vel = np.where(outside, 0.0, vel)
     acc = np.where(outside, 0.0, acc)
     return pos, vel, acc
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A chapter-4 test motion (errata 16: the figures are lost; these angles are our choice)."""
+
+    name: str
+    start_deg: tuple[float, float]
+    delta_deg: tuple[float, float]
+    duration_s: float = 0.45
+
+
+#: Motion I: the joints turn in opposite directions by 60 deg; motion II: the same direction by
+#: 75 deg, so it is slightly faster. Both start at posture A of Table 3.13 (0, 45 deg) and last
+#: 0.45 s (errata 16). With them the IJ tip errors (about 7 and 17 to 23 mm) are of the size of
+#: Table 4.3's.
+MOTIONS: dict[str, Motion] = {
+    "I": Motion("I", (0.0, 45.0), (60.0, -60.0)),
+    "II": Motion("II", (0.0, 45.0), (75.0, 75.0)),
+}
+
+TRAJECTORIES = {"cubic": cubic, "splined": splined_cubic, "cycloid": cycloid}
+
+
+def joint_trajectory(motion: Motion, kind: str, t_s: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Desired A, Ȧ, Ä (each (len(t), 2)) [rad, rad/s, rad/s²] of a motion."""
+    if kind not in TRAJECTORIES:
+        raise ValueError(f"trajectory must be one of {', '.join(TRAJECTORIES)}, got {kind!r}")
+    f = TRAJECTORIES[kind]
+    out = [f(t_s, math.radians(motion.start_deg[j]), math.radians(motion.delta_deg[j]),
+             motion.duration_s) for j in range(2)]
+    return (np.stack([out[0][0], out[1][0]], axis=1), np.stack([out[0][1], out[1][1]], axis=1),
+            np.stack([out[0][2], out[1][2]], axis=1))

@@ -1,0 +1,141 @@
+"""``study identify``: chapter 3's identification experiments in simulation.
+
+Excitation (type, per-joint level, frequency, phase) -> truth (Eq 2-65, Table 3.3) -> samples with
+optional noise -> every identifier structure -> batch LS with 95 % intervals, and RLS stepwise.
+
+Noise models (Table 3.10; errata 9: uniform within ± the bound, independent per sample and signal):
+
+* ``none``: exact states;
+* ``measurement``: position ±0.088 deg, velocity ±0.140 deg/s, acceleration ±2.378 deg/s² added
+  to the exact states;
+* ``position``: only positions (with ±0.088 deg) are available; velocities and accelerations come
+  from the Eq 3-30 filter (length 61, Kaiser β = 4, 30 Hz), applied once and twice.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.studies.truth import simulate_open_loop
+from master.estimation import LsResult, batch_ls, rls
+from master.excitation import energy_profile, excitation
+from master.filters import differentiate, savgol_differentiate, smooth
+from master.identifiers import STRUCTURES, Samples, ed, md
+from master.models import THETA_TABLE_3_3, Theta
+
+#: Table 3.10 perturbation bounds [deg, deg/s, deg/s²].
+NOISE_BOUNDS_DEG: tuple[float, float, float] = (0.088, 0.140, 2.378)
+#: Table 3.13 initial postures [deg].
+POSTURES: dict[str, tuple[float, float]] = {"A": (0.0, 45.0), "B": (0.0, 90.0), "C": (0.0, 135.0)}
+NOISES: tuple[str, ...] = ("none", "measurement", "position")
+DIFFERENTIATORS: tuple[str, ...] = ("kaiser", "savgol")
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    excitation: str = "I"
+    levels: tuple[float, float] = (0.30, 0.15)
+    freqs: tuple[float, float] = (1.0, 1.0)
+    phases: tuple[float, float] = (0.0, 0.0)
+    rate_hz: float = 200.0
+    samples: int = 1000
+    noise: str = "none"
+    posture: str = "A"
+    seed: int = 0
+    theta: Theta = THETA_TABLE_3_3
+    differentiator: str = "kaiser"  #: for noise = position: Eq 3-30 or Savitzky-Golay
+    #: for noise = position: give the identifiers the low-passed positions (the even part of the
+    #: filter, Eq 3-24) instead of the raw ones; what makes ED and MD robust (docs/reproduction.md)
+    smooth_positions: bool = False
+    structures: tuple[str, ...] = tuple(STRUCTURES)
+    #: also estimate MD and ED over this many samples (integral form; 1 = only the thesis's)
+    horizon: int = 1
+
+    def validate(self) -> None:
+        if self.noise not in NOISES:
+            raise ValueError(f"--noise: got {self.noise!r}; accepted: {', '.join(NOISES)}")
+        if self.posture not in POSTURES:
+            raise ValueError(f"--posture: got {self.posture!r}; accepted: {', '.join(POSTURES)}")
+        if self.differentiator not in DIFFERENTIATORS:
+            raise ValueError(f"--differentiator: got {self.differentiator!r}; accepted: "
+                             + ", ".join(DIFFERENTIATORS))
+        if self.samples < 50:
+            raise ValueError(f"--samples: need at least 50, got {self.samples}")
+        if self.rate_hz <= 0:
+            raise ValueError(f"--rate: must be > 0, got {self.rate_hz}")
+        for lv in self.levels:
+            if not 0 < lv <= 1:
+                raise ValueError(f"--level: each level is a fraction in (0, 1], got {lv}")
+
+
+@dataclass
+class IdentifyResult:
+    config: IdentifyConfig
+    estimates: dict[str, LsResult]
+    stepwise: dict[str, np.ndarray]
+    energy: np.ndarray
+
+    def errors_pct(self) -> dict[str, np.ndarray]:
+        true = self.config.theta.as_array()
+        return {k: 100 * (v.theta - true) / true for k, v in self.estimates.items()}
+
+    def as_dict(self) -> dict[str, object]:
+        c = self.config
+        return {
+            "config": {"excitation": c.excitation, "levels": list(c.levels), "freqs": list(c.freqs),
+                       "phases": list(c.phases), "rate_hz": c.rate_hz, "samples": c.samples,
+                       "noise": c.noise, "posture": c.posture, "seed": c.seed,
+                       "differentiator": c.differentiator, "smooth_positions": c.smooth_positions,
+                       "horizon": c.horizon},
+            "true_theta": c.theta.as_array().tolist(),
+            "estimates": {k: v.as_dict() for k, v in self.estimates.items()},
+            "errors_pct": {k: v.tolist() for k, v in self.errors_pct().items()},
+        }
+
+
+def make_samples(cfg: IdentifyConfig) -> tuple[Samples, np.ndarray, np.ndarray]:
+    """Simulate and return (samples as the identifier sees them, U, exact A)."""
+    cfg.validate()
+    dt = 1.0 / cfg.rate_hz
+    U = excitation(cfg.excitation, cfg.samples + 1, dt, cfg.levels, cfg.freqs, cfg.phases)
+    A0 = np.radians(POSTURES[cfg.posture])
+    A, W, Acc = simulate_open_loop(cfg.theta, U, dt, A0)
+    A, W = A[:-1], W[:-1]  # N+1 samples of states with U(k) for each
+    rng = np.random.default_rng(cfg.seed)
+    bounds = [math.radians(b) for b in NOISE_BOUNDS_DEG]
+    if cfg.noise == "none":
+        return Samples(A, U, dt, W, Acc), U, A
+    if cfg.noise == "measurement":
+        An = A + rng.uniform(-bounds[0], bounds[0], A.shape)
+        Wn = W + rng.uniform(-bounds[1], bounds[1], W.shape)
+        Accn = Acc + rng.uniform(-bounds[2], bounds[2], Acc.shape)
+        return Samples(An, U, dt, Wn, Accn), U, A
+    An = A + rng.uniform(-bounds[0], bounds[0], A.shape)
+    if cfg.differentiator == "kaiser":
+        Wf = differentiate(An, cfg.rate_hz)
+        Accf = differentiate(Wf, cfg.rate_hz)
+    else:
+        Wf = savgol_differentiate(An, cfg.rate_hz, deriv=1)
+        Accf = savgol_differentiate(An, cfg.rate_hz, deriv=2)
+    if cfg.smooth_positions:
+        An = smooth(An, cfg.rate_hz)
+    return Samples(An, U, dt, Wf, Accf), U, A
+
+
+def identify(cfg: IdentifyConfig) -> IdentifyResult:
+    s, U, A_exact = make_samples(cfg)
+    estimates, stepwise = {}, {}
+    for name in cfg.structures:
+        reg = STRUCTURES[name](s)
+        estimates[name] = batch_ls(reg.y, reg.Psi)
+        stepwise[name] = rls(reg.y, reg.Psi, reg.groups)
+    if cfg.horizon > 1:
+        for name, fn in (("MD", md), ("ED", ed)):
+            reg = fn(s, cfg.horizon)
+            key = f"{name}-h{cfg.horizon}"
+            estimates[key] = batch_ls(reg.y, reg.Psi)
+            stepwise[key] = rls(reg.y, reg.Psi, reg.groups)
+    return IdentifyResult(cfg, estimates, stepwise, energy_profile(U, A_exact))

@@ -1,12 +1,18 @@
 """Dynamic models of the IC DDR in the lumped parameters Θ (Eq 2-64).
 
 Inputs U are amplifier counts; angles are actuator (absolute) angles A1, A2 [rad].
-C = cos(A2 - A1), S = sin(A2 - A1). Each model's inverse dynamics gives U from states.
+C = cos(A2 - A1), S = sin(A2 - A1). Each model's inverse dynamics gives U from states:
+
+* SC, Eq 2-65 (continuous); GD, Eq 3-3 (forward-Euler acceleration);
+* VD, Eq 2-79 with errata 2; PD, Eq 4-33 with errata 14 (positions only);
+* the first integrals behind MD and ED: momentum (Eq 2-77a,c), energy (Eq 2-77b,d) and the friction
+  dissipation (Eq 3-6's form; errata 3).
+
+The regressors linear in Θ of all six identifier structures are in ``master.identifiers``.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -97,9 +103,21 @@ def inverse_pd(th: Theta, Ap1: np.ndarray, A0: np.ndarray, Am1: np.ndarray, Am2:
     return inverse_vd(th, A0, Ap1, W0, W1, dt)
 
 
-def _as2(x: tuple[float, float] | np.ndarray) -> np.ndarray:
-    return np.asarray(x, dtype=float)
+def momentum(th: Theta, A: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Eq 2-77c: generalised momentum M(k) (its difference over a sample is Δt (U1 + U2), Eq 2-77a)."""
+    C = np.cos(A[..., 1] - A[..., 0])
+    return np.asarray((th.t1 + th.t2 * C) * W[..., 0] + (th.t3 + th.t2 * C) * W[..., 1]
+                      + th.t4 * A[..., 0] + th.t5 * A[..., 1])
 
 
-def deg(x: float) -> float:
-    return math.degrees(x)
+def energy(th: Theta, A: np.ndarray, W: np.ndarray) -> np.ndarray:
+    """Eq 2-77d: kinetic energy E(k) in input-count units (Eq 2-77b is its balance)."""
+    C = np.cos(A[..., 1] - A[..., 0])
+    return np.asarray(0.5 * th.t1 * W[..., 0] ** 2 + 0.5 * th.t3 * W[..., 1] ** 2
+                      + th.t2 * C * W[..., 0] * W[..., 1])
+
+
+def dissipation(th: Theta, W0: np.ndarray, W1: np.ndarray, dt: float) -> np.ndarray:
+    """Friction work over a sample by the mean of the squared velocities (Eq 3-6's form)."""
+    return np.asarray(0.5 * dt * (th.t4 * (W0[..., 0] ** 2 + W1[..., 0] ** 2)
+                                  + th.t5 * (W0[..., 1] ** 2 + W1[..., 1] ** 2)))

@@ -10,11 +10,14 @@ from master.identifiers import STRUCTURES, Samples, ed, md
 from master.models import (
     THETA_TABLE_3_3,
     coriolis_ratio,
+    dissipation,
+    energy,
     four_point_velocity,
     inverse_gd,
     inverse_pd,
     inverse_sc,
     inverse_vd,
+    momentum,
 )
 from master.trajectories import cubic, cycloid, splined_cubic
 
@@ -70,23 +73,12 @@ def test_pd_inverse_is_regressor_times_theta(data: Samples) -> None:
     assert np.allclose(reg.Psi @ TH.as_array(), u.reshape(-1))
 
 
-def momentum(A: np.ndarray, W: np.ndarray) -> np.ndarray:
-    C = np.cos(A[:, 1] - A[:, 0])
-    return ((TH.t1 + TH.t2 * C) * W[:, 0] + (TH.t3 + TH.t2 * C) * W[:, 1]
-            + TH.t4 * A[:, 0] + TH.t5 * A[:, 1])
-
-
-def energy(A: np.ndarray, W: np.ndarray) -> np.ndarray:
-    C = np.cos(A[:, 1] - A[:, 0])
-    return 0.5 * TH.t1 * W[:, 0] ** 2 + 0.5 * TH.t3 * W[:, 1] ** 2 + TH.t2 * C * W[:, 0] * W[:, 1]
-
-
 @pytest.mark.parametrize("horizon", [1, 5])
 def test_md_regressor_is_the_momentum_difference(data: Samples, horizon: int) -> None:
     """Eq 2-77c/3-5: Ψ Θ is M(k+m) - M(k)."""
     assert data.W is not None
     reg = md(data, horizon)
-    M = momentum(data.A, data.W)
+    M = momentum(TH, data.A, data.W)
     assert np.allclose(reg.Psi @ TH.as_array(), M[horizon:] - M[:-horizon])
 
 
@@ -95,9 +87,8 @@ def test_ed_regressor_is_the_energy_difference_plus_dissipation(data: Samples, h
     """Eq 2-77d/3-6: Ψ Θ is E(k+m) - E(k) + the trapezoid dissipation between."""
     assert data.W is not None
     reg = ed(data, horizon)
-    E = energy(data.A, data.W)
-    w2 = data.W**2
-    diss = 0.5 * DT * (TH.t4 * (w2[1:, 0] + w2[:-1, 0]) + TH.t5 * (w2[1:, 1] + w2[:-1, 1]))
+    E = energy(TH, data.A, data.W)
+    diss = dissipation(TH, data.W[:-1], data.W[1:], DT)
     cd = np.concatenate([[0], np.cumsum(diss)])
     ref = E[horizon:] - E[:-horizon] + cd[horizon:] - cd[:-horizon]
     assert np.allclose(reg.Psi @ TH.as_array(), ref)

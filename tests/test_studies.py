@@ -21,7 +21,7 @@ def _identify(tmp_path: Path, *args: str) -> dict:
 
 
 def _err(doc: dict, name: str) -> np.ndarray:
-    return np.abs(np.array(doc["estimates"][name]["theta"]) / TRUE - 1)
+    return np.abs(np.array(doc["estimates"][name]) / TRUE - 1)
 
 
 def test_identify_exact_data(tmp_path: Path) -> None:
@@ -41,9 +41,9 @@ def test_identify_measurement_noise(tmp_path: Path) -> None:
 def test_identify_position_only(tmp_path: Path) -> None:
     doc = _identify(tmp_path, "--noise", "position", "--horizon", "20")
     for name in ("MD", "ED", "SC", "GD", "VD", "PD"):
-        est = doc["estimates"][name]
-        assert len(est["theta"]) == 5 and len(est["interval"]) == 5
-        assert all(lo <= t <= hi for t, (lo, hi) in zip(est["theta"], est["interval"]))
+        est, ci = doc["estimates"][name], doc["intervals"][name]
+        assert len(est) == 5 and len(ci) == 5
+        assert all(lo < t < hi for t, (lo, hi) in zip(est, ci))
     assert np.all(_err(doc, "SC") < 0.15)
     assert np.max(_err(doc, "ED-h20")) < np.max(_err(doc, "ED"))
 

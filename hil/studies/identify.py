@@ -22,7 +22,7 @@ import numpy as np
 from hil.studies.truth import simulate_open_loop
 from master.estimation import LsResult, batch_ls, rls
 from master.excitation import energy_profile, excitation
-from master.filters import differentiate, savgol_differentiate, smooth
+from master.filters import differentiate, savgol_differentiate
 from master.identifiers import STRUCTURES, Samples, ed, md
 from master.models import THETA_TABLE_3_3, Theta
 
@@ -47,9 +47,6 @@ class IdentifyConfig:
     seed: int = 0
     theta: Theta = THETA_TABLE_3_3
     differentiator: str = "kaiser"  #: for noise = position: Eq 3-30 or Savitzky-Golay
-    #: for noise = position: give the identifiers the low-passed positions (the even part of the
-    #: filter, Eq 3-24) instead of the raw ones; what makes ED and MD robust (docs/reproduction.md)
-    smooth_positions: bool = False
     structures: tuple[str, ...] = tuple(STRUCTURES)
     #: also estimate MD and ED over this many samples (integral form; 1 = only the thesis's)
     horizon: int = 1
@@ -88,10 +85,14 @@ class IdentifyResult:
             "config": {"excitation": c.excitation, "levels": list(c.levels), "freqs": list(c.freqs),
                        "phases": list(c.phases), "rate_hz": c.rate_hz, "samples": c.samples,
                        "noise": c.noise, "posture": c.posture, "seed": c.seed,
-                       "differentiator": c.differentiator, "smooth_positions": c.smooth_positions,
+                       "differentiator": c.differentiator,
                        "horizon": c.horizon},
             "true_theta": c.theta.as_array().tolist(),
-            "estimates": {k: v.as_dict() for k, v in self.estimates.items()},
+            "estimates": {k: v.theta.tolist() for k, v in self.estimates.items()},
+            "intervals": {k: v.as_dict()["interval"] for k, v in self.estimates.items()},
+            "ci95": {k: v.ci95.tolist() for k, v in self.estimates.items()},
+            "diagnostics": {k: {"condition_number": v.cond, "residual_rms": v.residual_rms}
+                            for k, v in self.estimates.items()},
             "errors_pct": {k: v.tolist() for k, v in self.errors_pct().items()},
         }
 
@@ -120,8 +121,6 @@ def make_samples(cfg: IdentifyConfig) -> tuple[Samples, np.ndarray, np.ndarray]:
     else:
         Wf = savgol_differentiate(An, cfg.rate_hz, deriv=1)
         Accf = savgol_differentiate(An, cfg.rate_hz, deriv=2)
-    if cfg.smooth_positions:
-        An = smooth(An, cfg.rate_hz)
     return Samples(An, U, dt, Wf, Accf), U, A
 
 

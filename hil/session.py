@@ -39,33 +39,25 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
     with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
         rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None)
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
-
-        async def main() -> T:
-            mst = Master(buses[2], clock, node_ids=rig.node_ids, period_s=cfg.period_s)
-            try:
-                await mst.sleep(0.01)
-                await mst.discover()
-                await mst.start()
-                return await job(mst, rig)
-            finally:
-                await mst.safe_stop()
-
-        return asyncio.run(main())
+        mst = Master(buses[2], clock, node_ids=rig.node_ids, period_s=cfg.period_s)
+        return asyncio.run(_master_main(mst, rig, job))
 
 
 def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]]) -> T:
     if cfg.log_path is not None:
         raise ValueError("--log: only available with the embedded rig (use candump on the bus)")
     with node_buses(cfg.interface, cfg.channel, 1) as buses:
+        mst = Master(buses[0], WallClock(), period_s=cfg.period_s)
+        return asyncio.run(_master_main(mst, None, job))
 
-        async def main() -> T:
-            mst = Master(buses[0], WallClock(), period_s=cfg.period_s)
-            try:
-                await mst.sleep(0.01)
-                await mst.discover()
-                await mst.start()
-                return await job(mst, None)
-            finally:
-                await mst.safe_stop()
 
-        return asyncio.run(main())
+async def _master_main(mst: Master, rig: Rig | None,
+                       job: Callable[[Master, Rig | None], Awaitable[T]]) -> T:
+    """Discover and start the axes, run the job, and always leave the axes safe."""
+    try:
+        await mst.sleep(0.01)
+        await mst.discover()
+        await mst.start()
+        return await job(mst, rig)
+    finally:
+        await mst.safe_stop()

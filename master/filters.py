@@ -44,18 +44,21 @@ def frequency_response(taps: np.ndarray, fs_hz: float, f_hz: np.ndarray) -> np.n
 def differentiate(x: np.ndarray, fs_hz: float, fc_hz: float = 30.0, length: int = 61,
                   beta: float = 4.0) -> np.ndarray:
     """Derivative of ``x`` (along axis 0) by the Eq 3-30 filter, non-causal, same length."""
-    h = differentiator_taps(fs_hz, fc_hz, length, beta)
-    N = length // 2
+    return apply_noncausal(differentiator_taps(fs_hz, fc_hz, length, beta), x)
+
+
+def apply_noncausal(taps: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """y(n) = Σ_{k=-N..N} h(k) x(n-k) along axis 0, same length, ends padded by odd reflection."""
+    N = len(taps) // 2
     x = np.asarray(x, dtype=float)
     if x.shape[0] <= N:
         raise ValueError(f"need more than {N} samples, got {x.shape[0]}")
     head = 2 * x[:1] - x[N:0:-1]
     tail = 2 * x[-1:] - x[-2:-N - 2:-1]
     xp = np.concatenate([head, x, tail], axis=0)
-    # y(n) = Σ_k h(k) x(n - k): correlate with reversed taps == convolve with taps
     if x.ndim == 1:
-        return np.convolve(xp, h, mode="valid")
-    return np.stack([np.convolve(xp[:, j], h, mode="valid") for j in range(x.shape[1])], axis=1)
+        return np.convolve(xp, taps, mode="valid")
+    return np.stack([np.convolve(xp[:, j], taps, mode="valid") for j in range(x.shape[1])], axis=1)
 
 
 def savgol_differentiate(x: np.ndarray, fs_hz: float, window: int = 21, order: int = 3,
@@ -82,12 +85,4 @@ def smoothing_taps(fs_hz: float, fc_hz: float = 30.0, length: int = 61, beta: fl
 def smooth(x: np.ndarray, fs_hz: float, fc_hz: float = 30.0, length: int = 61, beta: float = 4.0
            ) -> np.ndarray:
     """Zero-phase low-pass of ``x`` (along axis 0), odd-reflection padding, same length."""
-    h = smoothing_taps(fs_hz, fc_hz, length, beta)
-    N = length // 2
-    x = np.asarray(x, dtype=float)
-    head = 2 * x[:1] - x[N:0:-1]
-    tail = 2 * x[-1:] - x[-2:-N - 2:-1]
-    xp = np.concatenate([head, x, tail], axis=0)
-    if x.ndim == 1:
-        return np.convolve(xp, h, mode="valid")
-    return np.stack([np.convolve(xp[:, j], h, mode="valid") for j in range(x.shape[1])], axis=1)
+    return apply_noncausal(smoothing_taps(fs_hz, fc_hz, length, beta), x)

@@ -62,7 +62,7 @@ def _seed_summary(est: dict[str, np.ndarray]) -> str:
 
 
 def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
-              json_path: str | None = None) -> str:
+              json_path: str | None = None, figures: bool = True) -> str:
     data: dict[str, object] = {}
     md: list[str] = [
         "# Reproduction of the thesis's simulation tables",
@@ -269,6 +269,11 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
            "in the PD controller.", ""]
     data["4.8"] = pd_est.tolist()
 
+    if doc_path and figures:
+        from hil.studies.figures import write_all
+
+        names = write_all(Path(doc_path).parent / "figures")
+        md += ["## Figures", ""] + [f"![{n}](figures/{n})" for n in names] + [""]
     text = "\n".join(md) + "\n"
     if doc_path:
         Path(doc_path).parent.mkdir(parents=True, exist_ok=True)

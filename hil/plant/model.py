@@ -15,9 +15,9 @@ import numpy as np
 from hil.physical import RigParams
 from hil.plant.arm import Arm
 from hil.plant.motor import Motor
+from hil.plant.resolver import Resolver
 
 _R3 = math.sqrt(3.0) / 2.0
-from hil.plant.resolver import Resolver
 
 Duties = tuple[float, float, float] | None
 

@@ -20,3 +20,23 @@ def dut(rdc: FixedRdc) -> AxisFirmware:
     fw = AxisFirmware(1, board)
     fw.tx.clear()
     return fw
+
+
+@pytest.fixture(autouse=True)
+def no_bus_left_open(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
+    """Guard (as python-can's conftest): a test must shut down every bus it opens."""
+    from can.interfaces.virtual import VirtualBus
+
+    opened: list[VirtualBus] = []
+    original = VirtualBus.__init__
+
+    def tracking_init(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        original(self, *args, **kwargs)
+        opened.append(self)
+
+    monkeypatch.setattr(VirtualBus, "__init__", tracking_init)
+    yield
+    left = [b for b in opened if not b._is_shutdown]
+    for b in left:
+        b.shutdown()
+    assert not left, f"{len(left)} virtual bus(es) left open by the test"

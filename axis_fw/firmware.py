@@ -19,18 +19,17 @@ from axis_fw.board import Board
 from axis_fw.calibration import Calibrator
 from axis_fw.commutation import field_angle, phase_demands
 from axis_fw.local_control import Cycloid, IjCoefficients, IjController
+from axis_fw.parameters import ABORT_NO_OBJECT, FIRMWARE_VERSION, check_write, factory_parameters
 from axis_fw.schedule import SLICE_TABLE
 from axis_fw.submodulation import D_ZERO, smpvs
 from protocol import messages as m
 from protocol.errors import DecodeError, EncodeError
 from protocol.faults import FaultCode, emcy_code
 from protocol.ids import MASTER_NODE_ID, FunctionCode
-from protocol.objects import OBJECTS, Access, Obj, from_raw, to_raw
+from protocol.objects import OBJECTS, Obj, to_raw
 from protocol.states import HEARTBEAT_STATE, AxisMode, NmtCommand, NodeState
-from protocol.timing import DEFAULT_HEARTBEAT_MS, DEFAULT_HEARTBEAT_TIMEOUT_MS, TICK_HZ
+from protocol.timing import TICK_HZ
 
-#: Firmware version (major, minor, patch).
-FIRMWARE_VERSION: tuple[int, int, int] = (1, 0, 0)
 #: Receive mailbox depth [frames].
 MAILBOX_DEPTH: int = 32
 #: Minimum spacing of RX_MALFORMED warnings [ticks] (100 ms).
@@ -72,21 +71,7 @@ class AxisFirmware:
         self.state = NodeState.BOOT
         self.mode = AxisMode.IDLE
         self.fault = FaultCode.NONE
-        self.params: dict[int, int | float] = {
-            Obj.DEVICE_TYPE: 1,
-            Obj.CONSUMER_HEARTBEAT_MS: DEFAULT_HEARTBEAT_TIMEOUT_MS,
-            Obj.PRODUCER_HEARTBEAT_MS: DEFAULT_HEARTBEAT_MS,
-            Obj.IDENTITY: (m.PROTOCOL_VERSION[0] << 24) | (m.PROTOCOL_VERSION[1] << 16)
-            | (FIRMWARE_VERSION[0] << 8) | FIRMWARE_VERSION[1],
-            Obj.ROT_OFFSET: 0,
-            Obj.DEMAND_LIMIT: defaults.DEMAND_LIMIT,
-            Obj.POSITION_MIN: defaults.POSITION_MIN,
-            Obj.POSITION_MAX: defaults.POSITION_MAX,
-            Obj.CAL_DEMAND: defaults.CAL_DEMAND,
-            Obj.DANGER_MARGIN: defaults.DANGER_MARGIN,
-        }
-        ij = defaults.IJ_DEFAULTS.get(self.node_id, defaults.IJ_DEFAULTS[2])
-        self.params.update({Obj.IJ_B1: ij.b1, Obj.IJ_A1: ij.a1, Obj.IJ_A2: ij.a2, Obj.IJ_A3: ij.a3})
+        self.params: dict[int, int | float] = factory_parameters(self.node_id)
         self.calibrated = False
         # position pipeline
         self.rrb: list[int] = [0] * RRB_SIZE  #: resolver read buffer [counts]
@@ -434,25 +419,22 @@ class AxisFirmware:
             self._last_demand_tick = self.now
 
     def _on_sdo(self, req: m.SdoRequest) -> None:
-        d = OBJECTS.get(req.index)
-        if d is None:
-            return self._sdo_abort(req, 0x06020000)
-        if req.op == m.SDO_READ:
+        if req.index not in OBJECTS:
+            self._sdo_abort(req, ABORT_NO_OBJECT)
+        elif req.op == m.SDO_READ:
             value = self._read_object(req.index)
             self._send(m.SdoResponse(self.node_id, req.req_id, 0, req.index, to_raw(req.index, value)))
-            return None
-        if d.access is Access.RO:
-            return self._sdo_abort(req, 0x06010002)
-        value = from_raw(req.index, req.value)
-        if not d.minimum <= value <= d.maximum or value != value:
-            return self._sdo_abort(req, 0x06090030)
-        self.params[req.index] = value
-        if req.index in (Obj.IJ_B1, Obj.IJ_A1, Obj.IJ_A2, Obj.IJ_A3):
-            self.ij.coeffs = self._ij_coeffs()
-        if req.index == Obj.ROT_OFFSET:
-            self.calibrated = True
-        self._send(m.SdoResponse(self.node_id, req.req_id, 0, req.index, req.value))
-        return None
+        else:
+            value, abort = check_write(req.index, req.value)
+            if abort:
+                self._sdo_abort(req, abort)
+                return
+            self.params[req.index] = value
+            if req.index in (Obj.IJ_B1, Obj.IJ_A1, Obj.IJ_A2, Obj.IJ_A3):
+                self.ij.coeffs = self._ij_coeffs()
+            if req.index == Obj.ROT_OFFSET:
+                self.calibrated = True
+            self._send(m.SdoResponse(self.node_id, req.req_id, 0, req.index, req.value))
 
     def _read_object(self, index: int) -> int | float:
         if index == Obj.RX_ERRORS:

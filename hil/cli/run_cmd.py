@@ -8,6 +8,7 @@ import time
 from typing import Any
 
 from hil.cli.common import add_bus_args, check_interface, positive_float
+from hil.physical import RigParams
 from hil.rig import Rig
 from hil.session import SessionConfig, run_session
 from master.experiment import Experiment, ExperimentConfig, MovementResult
@@ -28,6 +29,10 @@ def register(sub: Any) -> None:
                    help="no rig here: face `python -m hil rig` (or real boards) on the bus, in real time")
     p.add_argument("--fdc", default="pd", help="FDC model: pd or vd (default pd)")
     p.add_argument("--rate", type=float, default=100.0, help="master SYNC rate [Hz] (default 100)")
+    p.add_argument("--noise-bits", type=int, default=3,
+                   help="resolver bits lost to noise, 0..8 (default 3, as in chapter 5)")
+    p.add_argument("--inductance", action="store_true",
+                   help="model the phase inductance (the 5 ms electrical pole of Table 2.4)")
     p.set_defaults(func=run)
 
 
@@ -36,9 +41,12 @@ def run(args: argparse.Namespace) -> int:
     if args.fdc not in FDC_CHOICES:
         raise ValueError(f"--fdc: got {args.fdc!r}; accepted: {', '.join(FDC_CHOICES)}")
     rate = positive_float("--rate", args.rate)
+    if not 0 <= args.noise_bits <= 8:
+        raise ValueError(f"--noise-bits: must be 0..8, got {args.noise_bits}")
+    params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
                         realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path,
-                        external_rig=args.external_rig)
+                        external_rig=args.external_rig, params=params)
     exp_cfg = ExperimentConfig(fdc=args.fdc)
     wall0 = time.perf_counter()
 

@@ -6,7 +6,7 @@ Everything the plant needs is derived from these (Table 3.1, Table 2.3, Table 3.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 
 @dataclass(frozen=True)
@@ -121,9 +121,6 @@ class RigParams:
     #: what RotOffset commissioning must find
     rotor_alignment_rad: tuple[float, float] = (1.234, -2.345)
     inductance: bool = False  #: model the phase inductance (adds a 5 ms pole per motor)
-
-    def with_(self, **changes: object) -> RigParams:
-        return replace(self, **changes)  # type: ignore[arg-type]
 
 
 def lumped_theta(p: RigParams) -> tuple[float, float, float, float, float]:

@@ -236,7 +236,7 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
         t43[(mo, tj)] = row
         a, b = tt.T4_3[(mo, tj)], tt.T4_9[(mo, tj)]
         md.append(f"| {mo} | {tj} | {row['ij']:.2f} | {row['ff']:.2f} | {row['fdc-vd']:.4f} | "
-                  f"{row['fdc-pd']:.4f} | {a[0]} | {a[1]} | {b[0]} | {b[1]} |")
+                  f"{row['fdc-pd']:.4f} | {a[0]} | {a[1]} | {tt.T4_5[(mo, tj)][1]} | {b[1]} |")
     md += ["", "FF improves on IJ and FDC improves on FF by two orders of magnitude, as in the "
            "thesis. FDC-VD stays below 0.1 mm, the size of the thesis's 0.013 to 0.025 mm. "
            "Like the thesis's Table 4.9, FDC-PD does better with the splined cubic than with "

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-STRUCT = ("MD", "ED", "SC", "GD", "VD")
-
 #: Table 3.4 (type I, 30 %/15 %, 1 Hz, no noise, 1000 samples).
 T3_4 = {
     "MD": (213.0, 102.0, 99.0, 877.0, 850.0),

@@ -16,7 +16,6 @@ All gains come from the same double pole (default z = 0.778, as the thesis compa
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,7 +24,7 @@ from hil.studies.truth import simulate_closed_loop
 from master.control import FdcPd, FdcVd, Feedforward, IndependentJoint
 from master.kinematics import tip_error_mm
 from master.models import THETA_TABLE_3_3, Theta, inverse_gd, inverse_pd, inverse_sc, inverse_vd
-from master.trajectories import MOTIONS, TRAJECTORIES, joint_trajectory
+from master.trajectories import MOTIONS, joint_trajectory
 
 SCHEMES: tuple[str, ...] = ("open-sc", "open-gd", "open-vd", "open-pd", "ij", "ff", "fdc-vd", "fdc-pd")
 #: Errors are taken over the motion and this long after it [s].
@@ -135,10 +134,3 @@ def track(cfg: TrackConfig) -> TrackResult:
     A, W, U = simulate_closed_loop(cfg.theta, controller, n, dt, Ad_all[off], Wd_all[off])
     return TrackResult(cfg, t[: n + 1], A, W, Ad_all[off: off + n + 1], Wd_all[off: off + n + 1], U)
 
-
-def trajectory_names() -> tuple[str, ...]:
-    return tuple(k for k in TRAJECTORIES if k != "cycloid")
-
-
-def deg(x: float) -> float:
-    return math.degrees(x)

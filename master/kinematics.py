@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-#: Link length of both links [m] (Table 3.1).
+#: Link length of both links [m] (Table 3.1). This is the master's design-data view; the plant's
+#: truth lives in hil/physical.py and may differ (an as-built robot).
 LINK_M: float = 0.32
 
 

@@ -39,7 +39,8 @@ class Theta:
         return cls(*(float(x) for x in a))
 
 
-#: Design data, Table 3.3 (the values the thesis simulates with).
+#: Design data, Table 3.3 (the values the thesis simulates with). The master's model uses these;
+#: the emulated plant derives its own from physical data (hil/physical.py), which may differ.
 THETA_TABLE_3_3: Theta = Theta(213.0, 102.0, 99.0, 877.0, 850.0)
 
 

@@ -31,6 +31,14 @@ def test_identify_exact_data(tmp_path: Path) -> None:
     assert np.all(_err(doc, "ED") < 2e-3) and np.all(_err(doc, "VD") < 2e-3)
 
 
+def test_identify_stepwise_ends_at_the_batch_estimate(tmp_path: Path) -> None:
+    doc = _identify(tmp_path, "--noise", "measurement", "--stepwise")
+    for name in ("MD", "SC", "ED"):
+        hist = np.array(doc["stepwise"][name])
+        assert hist.shape[1] == 5 and len(hist) >= 999
+        assert np.allclose(hist[-1], doc["estimates"][name], rtol=1e-4)
+
+
 def test_identify_measurement_noise(tmp_path: Path) -> None:
     doc = _identify(tmp_path, "--noise", "measurement", "--seed", "3")
     assert np.all(_err(doc, "SC") < 1e-3)

@@ -41,6 +41,8 @@ def register(sub: Any) -> None:
                    help="also fit MD and ED over this many samples (integral form; default 1: off)")
     i.add_argument("--seed", type=int, default=0)
     i.add_argument("--json", dest="json_path", default=None)
+    i.add_argument("--stepwise", action="store_true",
+                   help="also write the RLS estimate after every sample (Figs 3.1, 3.3, 3.8)")
     i.set_defaults(func=run_identify)
 
     t = ss.add_parser("track", help="track a test motion with one control scheme (chapter 4)")
@@ -79,8 +81,11 @@ def run_identify(args: argparse.Namespace) -> int:
         print(f"{name:8}" + "".join(f"{v:12.2f}" for v in est.theta))
         print(f"{'  ±95%':8}" + "".join(f"{v:12.2f}" for v in est.ci95))
     if args.json_path:
+        doc = res.as_dict()
+        if args.stepwise:
+            doc["stepwise"] = {k: v.tolist() for k, v in res.stepwise.items()}
         with open(args.json_path, "w") as f:
-            json.dump(res.as_dict(), f, indent=2)
+            json.dump(doc, f, indent=2)
     return 0
 
 

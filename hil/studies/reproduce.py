@@ -102,11 +102,15 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
         md += [f"### Table {tt.TABLE_FOR_STRUCT[k]}: {k}", "", _theta_table(rows), ""]
     e3 = _err(by_type["III"].estimates["ED"].theta)
     e1 = _err(by_type["I"].estimates["ED"].theta)
+    g1 = _err(by_type["I"].estimates["GD"].theta)
+    g3 = _err(by_type["III"].estimates["GD"].theta)
     md += [f"MD and SC are exact for every type, as in the thesis. ED's error is {e1:.3f} % for "
            f"type I and {e3:.3f} % for the weak pulse train (type III)"
            + (", larger, as the thesis finds." if e3 > e1 else ".")
            + " GD's and VD's differences from the thesis have the cause explained under "
-           "Table 3.4. Our GD also degrades with type III, as the thesis's does.", ""]
+           f"Table 3.4. Our GD's error goes from {g1:.2f} % (type I) to {g3:.2f} % (type III)"
+           + (", so it also degrades with the weak excitation, as the thesis's does." if g3 > g1
+              else ".") + "", ""]
     data["3.5-3.9"] = {t: {k: r.estimates[k].theta.tolist() for k in NAMES} for t, r in by_type.items()}
 
     # ---------------------------------------------------------------- Table 3.11
@@ -137,6 +141,8 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
     pos50 = _seeded(IdentifyConfig(noise="position", levels=(0.5, 0.25), horizon=20), seeds)
     sg = _seeded(IdentifyConfig(noise="position", differentiator="savgol", horizon=20), seeds)
     mean_worst = {k: float(np.mean([_err(r) for r in v])) for k, v in pos.items()}
+    worst50 = {k: float(np.mean([_err(r) for r in v])) for k, v in pos50.items()}
+    best50 = min(worst50, key=lambda k: worst50[k])
     classic = {k: mean_worst[k] for k in ("MD", "ED", "SC", "GD", "VD", "PD")}
     best_classic = min(classic, key=lambda k: classic[k])
     best_all = min(mean_worst, key=lambda k: mean_worst[k])
@@ -155,6 +161,13 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
            "### Table 3.19 (level 50 %), seed 0", "",
            _theta_table([(k, pos50[k][0], tt.T3_19.get(k)) for k in pos50]), "",
            f"### Over {seeds} seeds (level 50 %)", "", _seed_summary(pos50), "",
+           "The higher level improves the estimates, as the thesis says (SC "
+           f"{mean_worst['SC']:.1f} % -> {worst50['SC']:.1f} %). At 50 % **{best50}** did best "
+           f"({worst50[best50]:.1f} %). "
+           + ("ED is the closest, as the thesis finds." if best50 == "ED" else
+              f"ED in Eq 3-6's one-sample form ({worst50['ED']:.1f} %) is not the closest, "
+              "whereas the thesis finds that it is."),
+           "",
            f"### With a Savitzky-Golay differentiator instead (21 points, cubic), {seeds} seeds",
            "", _seed_summary(sg), "",
            "**Which structure did best.** "

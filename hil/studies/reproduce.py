@@ -184,8 +184,11 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
            "errors-in-variables bias. Both effects are as large as the one-sample signal. "
            "**The claim is reproduced in the integral form.** Over 20 samples the energy "
            "balance is still exact up to the friction quadrature; the work and energy terms "
-           "grow about twentyfold, the end-point errors do not. ED-h20 then beats every other "
-           f"structure ({mean_worst.get('ED-h20', float('nan')):.1f} %). MD gains less "
+           "grow about twentyfold, the end-point errors do not. "
+           + (f"ED-h20 then beats every other structure ({mean_worst['ED-h20']:.1f} %). "
+              if best_all == "ED-h20" else
+              f"ED-h20 reaches {mean_worst.get('ED-h20', float('nan')):.1f} %. ")
+           + "MD gains less "
            f"(MD-h20 {mean_worst.get('MD-h20', float('nan')):.1f} %), its largest errors on Θ2, "
            "whose column (the change of C (W1 + W2)) is small and made of filtered velocities. "
            "We did not find a form that makes MD robust. PD identifies very "
@@ -250,8 +253,12 @@ def reproduce(seeds: int = 5, doc_path: str | None = "docs/reproduction.md",
         a, b = tt.T4_3[(mo, tj)], tt.T4_9[(mo, tj)]
         md.append(f"| {mo} | {tj} | {row['ij']:.2f} | {row['ff']:.2f} | {row['fdc-vd']:.4f} | "
                   f"{row['fdc-pd']:.4f} | {a[0]} | {a[1]} | {tt.T4_5[(mo, tj)][1]} | {b[1]} |")
-    md += ["", "FF improves on IJ and FDC improves on FF by two orders of magnitude, as in the "
-           "thesis. FDC-VD stays below 0.1 mm, the size of the thesis's 0.013 to 0.025 mm. "
+    ff_ok = all(r["ff"] < r["ij"] for r in t43.values())
+    fdc_gain = min(r["ff"] / r["fdc-vd"] for r in t43.values())
+    md += ["", ("FF improves on IJ in every case" if ff_ok else "FF does not always improve on IJ")
+           + f", and FDC improves on FF by a factor of at least {fdc_gain:.0f}, as in the "
+           f"thesis. FDC-VD stays at or below {max(r['fdc-vd'] for r in t43.values()):.3f} mm "
+           "(the thesis: 0.013 to 0.025 mm). "
            "Like the thesis's Table 4.9, FDC-PD does better with the splined cubic than with "
            "the cubic, whose acceleration jumps at the ends produce ripples in the four-point "
            "velocities.", ""]

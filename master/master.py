@@ -42,7 +42,8 @@ class RemoteAxis:
     last_feedback: m.Feedback | None = None
     position_unwrapped: int | None = None  #: [counts], unwrapped by the master across samples
     emcys: list[m.Emcy] = field(default_factory=list)
-    last_heartbeat_s: float = -1.0
+    last_heartbeat_s: float = -1.0  #: clock time of the last heartbeat [s]
+    missed_feedback: int = 0  #: consecutive SYNCs without FEEDBACK
 
     def update_position(self, raw16: int) -> int:
         if self.position_unwrapped is None:
@@ -72,6 +73,11 @@ class Master:
         self.rx_malformed = 0  #: frames the master could not decode
         self._on_frame = on_frame
         self.sync_time_s = 0.0  #: time of the last SYNC [s]
+        #: SYNCs in a row an axis may miss (its last FEEDBACK is reused) before the master gives up
+        self.max_missed_feedback = 2
+        self.stale_feedback = 0  #: how often a FEEDBACK was reused
+        #: an axis silent (no heartbeat) this long while FEEDBACK is missing is lost [s]
+        self.axis_timeout_s = 0.5
 
     # ------------------------------------------------------------------ plumbing
     def send(self, frame: m.Frame) -> None:
@@ -211,9 +217,19 @@ class Master:
             self.axes[nid].update_position(f.position)
             if f.state == NodeState.FAULT:
                 raise AxisFaultError(nid, self._last_fault(nid))
-        missing = [nid for nid in self.axes if nid not in fb]
-        if missing:
-            raise ProtocolError(f"no FEEDBACK for SYNC {counter} from axes {missing}")
+        now = self.clock.now()
+        for nid, ax in self.axes.items():
+            if nid in fb:
+                ax.missed_feedback = 0
+                continue
+            ax.missed_feedback += 1
+            if ax.missed_feedback > self.max_missed_feedback or ax.last_feedback is None:
+                raise ProtocolError(f"no FEEDBACK for SYNC {counter} from axis {nid} "
+                                    f"({ax.missed_feedback} in a row)")
+            fb[nid] = ax.last_feedback  # a late frame on a real bus: reuse the last one, once
+            self.stale_feedback += 1
+            if ax.last_heartbeat_s >= 0 and now - ax.last_heartbeat_s > self.axis_timeout_s:
+                raise ProtocolError(f"axis {nid}: no heartbeat for {now - ax.last_heartbeat_s:.2f} s")
         return counter, fb
 
     def _last_fault(self, nid: int) -> int:

@@ -170,3 +170,31 @@ def test_short_job_on_socketcan() -> None:
     """The same scenario over Linux SocketCAN (vcan0)."""
     seen = run_session(SessionConfig(interface="socketcan", channel="vcan0"), short_job)
     assert len(seen) == 40
+
+
+def test_one_late_feedback_is_tolerated_a_silent_axis_is_not() -> None:
+    """A FEEDBACK missing once (a late frame) reuses the last one; an axis that stays silent
+    ends the session with a ProtocolError, and the other axis is still left safe."""
+    from protocol.errors import ProtocolError
+
+    async def job(mst: Master, rig: Rig) -> int:
+        for _ in range(3):
+            await mst.sync()
+            await mst.end_of_period()
+        fw = rig.firmwares[1]
+        fw.inject_stall(40)  # 1.7 ms hiccup: its FEEDBACK misses the 1 ms window, no watchdog trip
+        _, fb = await mst.sync()
+        assert fb[2] is mst.axes[2].last_feedback
+        await mst.end_of_period()
+        for _ in range(3):
+            await mst.sync()
+            await mst.end_of_period()
+        assert mst.stale_feedback == 1
+        fw.inject_stall(10**6)  # now it hangs for good
+        for _ in range(100):
+            await mst.sync()
+            await mst.end_of_period()
+        return 0
+
+    with pytest.raises(ProtocolError, match="axis 2"):
+        run_session(SessionConfig(), job)

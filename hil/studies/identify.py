@@ -32,6 +32,8 @@ NOISE_BOUNDS_DEG: tuple[float, float, float] = (0.088, 0.140, 2.378)
 POSTURES: dict[str, tuple[float, float]] = {"A": (0.0, 45.0), "B": (0.0, 90.0), "C": (0.0, 135.0)}
 NOISES: tuple[str, ...] = ("none", "measurement", "position")
 DIFFERENTIATORS: tuple[str, ...] = ("kaiser", "savgol")
+#: Cut-off of the differentiating filter [Hz] (section 3.5.5.1).
+FILTER_CUTOFF_HZ: float = 30.0
 
 
 @dataclass(frozen=True)
@@ -63,6 +65,9 @@ class IdentifyConfig:
             raise ValueError(f"--samples: need at least 50, got {self.samples}")
         if self.rate_hz <= 0:
             raise ValueError(f"--rate: must be > 0, got {self.rate_hz}")
+        if self.noise == "position" and self.rate_hz <= 2 * FILTER_CUTOFF_HZ:
+            raise ValueError(f"--rate: the {FILTER_CUTOFF_HZ:g} Hz differentiating filter needs more "
+                             f"than {2 * FILTER_CUTOFF_HZ:g} Hz with --noise position, got {self.rate_hz:g}")
         for lv in self.levels:
             if not 0 < lv <= 1:
                 raise ValueError(f"--level: each level is a fraction in (0, 1], got {lv}")
@@ -116,8 +121,8 @@ def make_samples(cfg: IdentifyConfig) -> tuple[Samples, np.ndarray, np.ndarray]:
         return Samples(An, U, dt, Wn, Accn), U, A
     An = A + rng.uniform(-bounds[0], bounds[0], A.shape)
     if cfg.differentiator == "kaiser":
-        Wf = differentiate(An, cfg.rate_hz)
-        Accf = differentiate(Wf, cfg.rate_hz)
+        Wf = differentiate(An, cfg.rate_hz, FILTER_CUTOFF_HZ)
+        Accf = differentiate(Wf, cfg.rate_hz, FILTER_CUTOFF_HZ)
     else:
         Wf = savgol_differentiate(An, cfg.rate_hz, deriv=1)
         Accf = savgol_differentiate(An, cfg.rate_hz, deriv=2)

@@ -16,7 +16,9 @@ SUBCOMMANDS = (run_cmd, rig_cmd, study_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m hil", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m hil",
+        description="IC DDR hardware-in-the-loop emulator over CAN (Kim, Imperial College, 1991).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for mod in SUBCOMMANDS:

@@ -8,11 +8,14 @@ falls too far behind.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
+from collections.abc import Iterator
 
 from hil.plant import Plant
 from hil.rig import Rig
 from master.clock import FINE_SLEEP_S
+from master.gc_pacing import GcPacing
 from master.rtstats import RtStats
 from protocol.errors import ClockOverrunError
 from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
@@ -39,6 +42,8 @@ class RealTimeClock:
 
     :attr:`stats` keeps the rig's side of the measurements: the lag behind the wall clock after
     each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind.
+    Within ``with clock.paced():`` the garbage collector runs only in the time the clock would
+    sleep (:mod:`master.gc_pacing`).
     """
 
     def __init__(self, rig: Rig, chunk_s: float = 0.001, max_lag_s: float = 0.05,
@@ -48,6 +53,7 @@ class RealTimeClock:
         self.max_lag_s = max_lag_s
         self.deadline_s = deadline_s
         self.stats = RtStats()
+        self.gc = GcPacing()
         # load the plant's compiled kernels (numba: from its disk cache, or compiled) before the
         # clock starts, on a throwaway plant: the first step would otherwise be ~1 s late
         Plant(rig.params).step(2 * TICK_S, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
@@ -55,6 +61,14 @@ class RealTimeClock:
 
     def now(self) -> float:
         return self.rig.now * TICK_S
+
+    @contextlib.contextmanager
+    def paced(self) -> Iterator[None]:
+        """The run: the garbage collector paced (:attr:`gc`), the wall clock anchored at the rig's
+        present time once the collector's start-up collection is done."""
+        with self.gc:
+            self._t0 = time.monotonic() - self.rig.now * TICK_S
+            yield
 
     def wall_s(self) -> float:
         """The wall clock since the start [s]."""
@@ -74,6 +88,9 @@ class RealTimeClock:
                     f"Simulation too slow for real time: {lag * 1000:.1f} ms behind the wall clock"
                 )
             ahead = self.now() - (time.monotonic() - self._t0)
+            if ahead > 0:
+                self.gc.idle(ahead)
+                ahead = self.now() - (time.monotonic() - self._t0)
             if ahead > FINE_SLEEP_S:
                 await asyncio.sleep(ahead - FINE_SLEEP_S)
                 ahead = self.now() - (time.monotonic() - self._t0)

@@ -178,6 +178,13 @@ class EmbeddedBus:
         heapq.heappush(self._actions, (max(tick, self.now), self._seq, action))
         self._rewake()
 
+    def batch_safe(self) -> bool:
+        """The rig may run a batch of slices up to the next wake-up (``hil.rig``): without
+        observers or a sender filter, the axes' frames submitted in a batch are handled at the
+        next wake-up with the same bit times, the axes ignore each other's frames, and the master
+        reads only after the batch, so the log and every delivery are those of the tick loop."""
+        return not self.observers and self.sender_filter is None
+
     def on_wake(self, now: int) -> None:
         """The rig reached ``rig.wake_tick``: due actions, then the frames completed by ``now``."""
         actions = self._actions

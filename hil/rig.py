@@ -52,6 +52,11 @@ class BusModelHook(Protocol):
 
     def on_wake(self, now: int) -> None: ...
 
+    def batch_safe(self) -> bool:
+        """True while nothing but the frames' own timing depends on when :meth:`on_wake` runs
+        for the axes' frames (no observers or filters that read the bus's present tick)."""
+        ...
+
 
 def _no_wake(now: int) -> None:
     return None
@@ -82,9 +87,10 @@ class Rig:
         self.now: int = 0  #: virtual time [ticks]
         #: run whole 16-slice cycles at once where nothing the batch does not model happens
         #: (:meth:`_cycle_batched`); False: tick by tick throughout. Both give the same log.
-        #: (not with a bus model yet: its deliveries happen at ticks a batch would run past; tried,
-        #: and the SDO timing differed from the tick loop's)
-        self.batched = batched and bus_model is None
+        #: With a bus model a batch ends before the model's next wake-up (a delivery to an axis,
+        #: an action), and runs only while the model says that is safe (``batch_safe``)
+        self.batched = batched
+        self._bus_model = bus_model
         #: "full": the plant at PWM resolution; "reduced": in batched cycles, the plant steps once
         #: per cycle on the cycle-mean duties (``Plant.step_averaged``; docs/performance.md)
         self.fidelity = fidelity if fidelity is not None else Rig.default_fidelity
@@ -154,7 +160,10 @@ class Rig:
         while self.now < tick:
             if self.batched:
                 s0 = self.now % SLICES_PER_CYCLE
-                s1 = min(SLICES_PER_CYCLE, s0 + tick - self.now)
+                # ticks now+1 .. now+(s1-s0); the wake-up tick itself runs in the loop below
+                s1 = min(SLICES_PER_CYCLE, s0 + tick - self.now, s0 + self.wake_tick - 1 - self.now)
+                if self._bus_model is not None and not self._bus_model.batch_safe():
+                    s1 = s0
                 if (s1 - s0 > 1 and batch.can_batch(fws[0], s0) and batch.can_batch(fws[1], s0)):
                     self._cycle_batched(s0, s1)
                     if self.now % SLICES_PER_CYCLE == 0:
@@ -178,6 +187,8 @@ class Rig:
             if drain and now % SLICES_PER_CYCLE == 0:
                 self._drain_buses()
                 self._check_stops()
+        if self.wake_tick <= self.now:  # a batch ran past the completion of its axes' frames
+            self._on_wake(self.now)
 
     def _check_stops(self) -> None:
         x = self.plant.state.x

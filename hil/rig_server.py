@@ -22,7 +22,6 @@ equal the one-process lockstep run's.
 
 from __future__ import annotations
 
-import gc
 import select
 import time
 from collections.abc import Callable
@@ -30,6 +29,7 @@ from collections.abc import Callable
 import can
 
 from hil.rig import Rig
+from master.gc_pacing import GcPacing
 from master.rtstats import RtStats
 from protocol import timegrant as tg
 from protocol.errors import ClockOverrunError, ProtocolError
@@ -103,13 +103,17 @@ class RealTimeServer:
         Ctrl-C). Raises :class:`ClockOverrunError` when the rig falls too far behind."""
         rig = self.rig
         rig.drain_while_advancing = False
-        rate = TICK_HZ * self.time_scale  # ticks per wall second
-        # Warm up (first calls are slow: caches, lazy imports) before the wall clock starts, and
-        # keep the start-up objects out of the garbage collector's way.
+        # Warm up (first calls are slow: caches, lazy imports) before the wall clock starts; the
+        # garbage collector then runs only where the loop would wait (master.gc_pacing).
         rig.advance_to(rig.now + SLICES_PER_CYCLE)
         rig.drain()
-        gc.collect()
-        gc.freeze()
+        with GcPacing() as pacing:
+            return self._serve(duration_s, stop, pacing)
+
+    def _serve(self, duration_s: float | None, stop: Callable[[], bool] | None,
+               pacing: GcPacing) -> RtStats:
+        rig = self.rig
+        rate = TICK_HZ * self.time_scale  # ticks per wall second
         fds = _filenos(rig.buses)
         end = None if duration_s is None else rig.now + int(round(duration_s * TICK_HZ))
         t0 = time.monotonic() - rig.now / rate
@@ -141,6 +145,9 @@ class RealTimeServer:
             else:
                 nxt = (rig.now // SLICES_PER_CYCLE + 1) * SLICES_PER_CYCLE
             wait = nxt / rate + t0 - time.monotonic()
+            if wait > 0:
+                pacing.idle(wait)
+                wait = nxt / rate + t0 - time.monotonic()
             if wait > 0:
                 if fds is not None:
                     select.select(fds, [], [], wait)

@@ -70,6 +70,9 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
             mst.measure_realtime()
         if started is not None:
             started(mst)
+        if isinstance(clock, RealTimeClock):
+            with clock.paced():
+                return asyncio.run(_master_main(mst, rig, job))
         return asyncio.run(_master_main(mst, rig, job))
 
 
@@ -122,6 +125,9 @@ def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
                     granting.close()
                 mst.stop_async_rx()
 
+        if isinstance(clock, WallClock):
+            with clock.paced():
+                return asyncio.run(main())
         return asyncio.run(main())
 
 

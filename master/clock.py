@@ -5,8 +5,12 @@ one in :mod:`master.lockstep`)."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import time
+from collections.abc import Iterator
 from typing import Protocol
+
+from master.gc_pacing import GcPacing
 
 
 class Clock(Protocol):
@@ -34,9 +38,19 @@ class WallClock:
             raise ValueError(f"time_scale must be > 0, got {time_scale}")
         self.time_scale = time_scale
         self._t0 = time.monotonic()
+        #: the garbage collector in idle time only, while entered (:mod:`master.gc_pacing`)
+        self.gc = GcPacing()
 
     def now(self) -> float:
         return (time.monotonic() - self._t0) * self.time_scale
+
+    @contextlib.contextmanager
+    def paced(self) -> Iterator[None]:
+        """The run: the garbage collector paced (:attr:`gc`); the clock starts at 0 once the
+        collector's start-up collection is done."""
+        with self.gc:
+            self._t0 = time.monotonic()
+            yield
 
     def wall_s(self) -> float:
         """The wall clock, in protocol seconds (here the same as :meth:`now`)."""
@@ -44,6 +58,9 @@ class WallClock:
 
     async def sleep_until(self, t_s: float) -> None:
         delay = (t_s - self.now()) / self.time_scale
+        if delay > 0:
+            self.gc.idle(delay)
+            delay = (t_s - self.now()) / self.time_scale
         if delay > FINE_SLEEP_S:
             await asyncio.sleep(delay - FINE_SLEEP_S)
             delay = (t_s - self.now()) / self.time_scale

@@ -64,3 +64,31 @@ def test_realtime_clock_raises_when_too_slow(rig: Rig, monkeypatch) -> None:  # 
     monkeypatch.setattr(rig, "advance_to", slow)
     with pytest.raises(ClockOverrunError, match="too slow for real time"):
         asyncio.run(clock.sleep_until(0.1))
+
+
+def test_realtime_clock_collects_garbage_in_its_idle_time(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Within paced(), the collector runs only where the clock would sleep, and the wall clock
+    starts after the collector's start-up collection."""
+    import gc
+
+    wall = FakeWall()
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    clock = RealTimeClock(rig)
+    original = rig.advance_to
+
+    def littering(tick: int) -> None:
+        original(tick)
+        for _ in range(300):  # reference cycles: only a collection frees them
+            a: list[object] = []
+            a.append(a)
+
+    monkeypatch.setattr(rig, "advance_to", littering)
+    wall.t = 7.0  # the wall clock moved on before the run started
+    with clock.paced():
+        assert not gc.isenabled()
+        asyncio.run(clock.sleep_until(0.05))
+    assert gc.isenabled()
+    assert clock.gc.collections >= 10  # one per 1 ms chunk with garbage waiting
+    assert clock.stats.missed_deadlines == 0 and clock.stats.max_lag_s == 0.0

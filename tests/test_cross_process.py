@@ -159,3 +159,30 @@ def test_two_processes_in_lockstep_over_udp_multicast(tmp_path: Path) -> None:
     two = json.loads((tmp_path / "two.json").read_text())
     assert two["movements"] == one["movements"] and two["virtual_time_s"] == one["virtual_time_s"]
     assert (tmp_path / "two.log").read_bytes() == one_log.read_bytes()
+
+
+@pytest.mark.skipif(not _netns_ok(), reason="needs root and unshare -n (a private network namespace)")
+def test_conformance_against_a_rig_in_another_process(tmp_path: Path) -> None:
+    """`hil conformance --lockstep` against `hil rig --lockstep` in another process (udp_multicast
+    in a private network namespace): every check that needs no test port runs, and each passes
+    exactly as it does against the embedded node in this process."""
+    out = tmp_path / "c.json"
+    proc = subprocess.run([str(ROOT / ".ci" / "netns-run"), "sh", "-c",
+                           f"{sys.executable} -B -m hil rig --interface udp_multicast "
+                           f"--channel 239.74.163.4 --lockstep --idle-timeout 60 & "
+                           f"{sys.executable} -B -m hil conformance --interface udp_multicast "
+                           f"--channel 239.74.163.4 --lockstep --json {out}; s=$?; wait $!; exit $s"],
+                          cwd=ROOT, capture_output=True, text=True, timeout=600)
+    import json
+    two = json.loads(out.read_text())
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr
+    assert main(["conformance", "--no-test-port", "--json", str(tmp_path / "one.json")]) == 0
+    one = json.loads((tmp_path / "one.json").read_text())
+    ran = {c["name"]: c["passed"] for c in two["checks"] if not c["skipped"]}
+    assert len(ran) >= 30 and all(ran.values())
+    assert ran == {c["name"]: c["passed"] for c in one["checks"] if not c["skipped"]}
+
+
+def test_conformance_lockstep_needs_a_shared_bus(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["conformance", "--lockstep"]) == 1
+    assert "--lockstep" in capsys.readouterr().err

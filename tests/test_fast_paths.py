@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import functools
 import struct
 from collections.abc import Callable
 
@@ -23,6 +22,7 @@ from axis_fw.schedule import SLICE_TABLE
 from axis_fw.submodulation import D_MAX, PATTERN, smpvs
 from hil import session
 from hil.buses import fresh_virtual_channel
+from hil.embedded_bus import EmbeddedBus
 from hil.physical import RigParams
 from hil.rig import Rig
 from master.experiment import Experiment, ExperimentConfig
@@ -161,6 +161,35 @@ def test_batched_rig_matches_tick_by_tick_through_events() -> None:
     assert got[1:4] == ref[1:4]
 
 
+def _run_on_model(batched: bool, script: list[tuple[int, Action]], end: int) -> tuple[object, ...]:
+    """The same script on the embedded bus model (``hil.embedded_bus``): bit-timed deliveries."""
+    log: list[tuple[float, int, bytes]] = []
+    bus = EmbeddedBus(log=lambda msg: log.append((msg.timestamp, msg.arbitration_id, bytes(msg.data))))
+    try:
+        dut = Rig(bus.axis_buses(), RigParams(), seed=5, batched=batched, bus_model=bus)
+        for tick, act in sorted(script, key=lambda e: e[0]):
+            dut.advance_to(tick)
+            act(dut, bus.master_bus)
+        dut.advance_to(end)
+    finally:
+        bus.shutdown()
+    fw_state = [(fw.now, fw.tc, fw.position, fw.drive.state, fw.fault, list(fw.board.msrc),
+                 fw.demand_applied, fw.rx_errors) for fw in dut.firmwares]
+    return log, list(dut.plant.state.x), dut.plant.state.t_s, fw_state, dut.slices_batched
+
+
+def test_batched_rig_matches_tick_by_tick_on_the_bus_model() -> None:
+    """With the bus model a batch ends before the model's next delivery to an axis: the same
+    events give the per-tick rig's log (bit-time stamps) byte for byte and the same plant state."""
+    script = _script()
+    end = 1008 + 240 * 44 + 1600
+    ref = _run_on_model(False, script, end)
+    got = _run_on_model(True, script, end)
+    assert ref[4] == 0 and got[4] > 1600
+    assert isinstance(ref[0], list) and len(ref[0]) > 300
+    assert got[:4] == ref[:4]
+
+
 def test_batched_rig_matches_on_a_moving_arm() -> None:
     """Only the steady state: two axes under voltage demand, no events after enabling."""
     script = [e for e in _script() if e[0] < 1008 + 240 * 10]
@@ -173,15 +202,22 @@ def test_batched_rig_matches_on_a_moving_arm() -> None:
 
 def _session_log(tmp_path: object, batched: bool, monkeypatch: pytest.MonkeyPatch) -> bytes:
     path = f"{tmp_path}/{'b' if batched else 't'}.log"
-    monkeypatch.setattr(session, "Rig", functools.partial(Rig, batched=batched))
     cfg = session.SessionConfig(seed=2, log_path=path)
     exp = ExperimentConfig(movements=(MOVEMENTS[0],))
 
     async def job(mst, rig):  # type: ignore[no-untyped-def]
         return await Experiment(mst, exp).run_all()
 
+    rigs: list[Rig] = []
+
+    def rig(*a, **k):  # type: ignore[no-untyped-def]
+        rigs.append(Rig(*a, batched=batched, **k))
+        return rigs[-1]
+
+    monkeypatch.setattr(session, "Rig", rig)
     results = session.run_session(cfg, job)
     assert len(results) == 2
+    assert (rigs[0].slices_batched > 0.9 * rigs[0].now) if batched else rigs[0].slices_batched == 0
     with open(path, "rb") as f:
         return f.read()
 

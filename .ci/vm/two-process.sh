@@ -9,6 +9,9 @@ trap 'kill $! 2>/dev/null || true' EXIT
 python -B -m hil rig --interface socketcan --channel vcan0 --lockstep --log rig.log &
 python -B -m hil run --interface socketcan --channel vcan0 --external-rig --lockstep --json lockstep.json
 wait $!
+python -B -m hil rig --interface socketcan --channel vcan0 --lockstep &
+python -B -m hil conformance --interface socketcan --channel vcan0 --lockstep --json conformance.json > conformance.txt
+wait $!
 python -B -m hil rig --interface socketcan --channel vcan0 --time-scale 0.05 --feedback-window 2 --json rig-rt.json &
 python -B -m hil run --interface socketcan --channel vcan0 --external-rig --time-scale 0.05 --feedback-window 2 --movements I --json run-rt.json
 kill $! && wait $!

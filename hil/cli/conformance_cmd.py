@@ -34,6 +34,9 @@ def register(sub: Any) -> None:
     p.add_argument("--no-test-port", action="store_true",
                    help="embedded node: skip the checks that need the emulated node's test port, "
                    "as against a real board (default off)")
+    p.add_argument("--lockstep", action="store_true",
+                   help="with --channel: lockstep with `python -m hil rig --lockstep` in another "
+                   "process, through time grants on the bus (default off: real time)")
     p.add_argument("--list", action="store_true", help="list the check names and exit (default off)")
     p.set_defaults(func=run)
 
@@ -60,14 +63,17 @@ def run(args: argparse.Namespace) -> int:
         except argparse.ArgumentTypeError as exc:
             raise ValueError(f"--json: {exc}") from None
     embedded = args.interface == "virtual" and args.channel is None
+    if embedded and args.lockstep:
+        raise ValueError("--lockstep: faces a rig in another process, so it needs a bus shared "
+                         "between processes: give --interface and --channel (e.g. socketcan vcan0)")
     wall0 = time.perf_counter()
     if embedded:
         report = run_embedded(node, args.patterns, test_port=not args.no_test_port)
     else:
-        report = run_on_bus(args.interface, args.channel, node, args.patterns)
+        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep)
     wall = time.perf_counter() - wall0
     print_table(report)
-    where = "virtual (lockstep)" if embedded else "wall-clock"
+    where = "virtual (lockstep)" if embedded or args.lockstep else "wall-clock"
     print(f"\n{summary(report)}; {report.clock_time_s:.1f} s of {where} time in {wall:.1f} s")
     if args.json_path:
         with open(args.json_path, "w") as f:

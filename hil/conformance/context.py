@@ -75,6 +75,12 @@ class Tolerance:
         return cls(stamp_s=1e-6, host_s=0.0, jitter_s=CYCLE_S, lockstep=True)
 
     @classmethod
+    def for_granted_lockstep(cls, step_s: float) -> Tolerance:
+        """Lockstep with a rig in another process: virtual time is exact, but a frame is stamped at
+        the end of the grant it arrived in (``step_s`` long), not at its own tick."""
+        return cls(stamp_s=step_s + 1e-6, host_s=0.0, jitter_s=CYCLE_S, lockstep=True)
+
+    @classmethod
     def for_wall_clock(cls) -> Tolerance:
         return cls(stamp_s=0.0005, host_s=0.005, jitter_s=0.005, lockstep=False)
 

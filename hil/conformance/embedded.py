@@ -20,6 +20,7 @@ from hil.conformance.suite import run_checks
 from hil.physical import RigParams
 from hil.rig import Rig
 from master.clock import WallClock
+from master.lockstep import GrantingClock
 from protocol.timing import TICK_S
 
 #: Poll step of the suite in lockstep [s]: the stamps are exact anyway; this only sets how soon a
@@ -72,8 +73,23 @@ def _stamped_buses() -> Iterator[list[can.BusABC]]:
 
 
 def run_on_bus(interface: str, channel: str | None, node: int, only: Sequence[str] | None = None,
-               rot_offset: int | None = None) -> Report:
-    """Run the suite against node ``node`` on a real bus, on the wall clock (no test port)."""
+               rot_offset: int | None = None, lockstep: bool = False) -> Report:
+    """Run the suite against node ``node`` on a real bus (no test port): on the wall clock, or,
+    with ``lockstep``, in virtual time granted to a rig in another process (``python -m hil rig
+    --lockstep``, :mod:`master.lockstep`)."""
     with node_buses(interface, channel, 1) as buses:
-        link = NodeLink(buses[0], WallClock(), node, resolution_s=WALL_STEP_S)
-        return asyncio.run(run_checks(link, None, Tolerance.for_wall_clock(), only, rot_offset))
+        if not lockstep:
+            link = NodeLink(buses[0], WallClock(), node, resolution_s=WALL_STEP_S)
+            return asyncio.run(run_checks(link, None, Tolerance.for_wall_clock(), only, rot_offset))
+        granting = GrantingClock(buses[0])
+
+        async def main() -> Report:
+            await granting.connect()
+            try:
+                link = NodeLink(granting.bus, granting, node, resolution_s=LOCKSTEP_STEP_S)
+                tol = Tolerance.for_granted_lockstep(LOCKSTEP_STEP_S)
+                return await run_checks(link, None, tol, only, rot_offset)
+            finally:
+                granting.close()
+
+        return asyncio.run(main())

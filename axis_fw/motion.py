@@ -62,7 +62,18 @@ class LocalMotion:
 
 
 class CyclicDemand:
-    """Mode -1: the master's DEMAND, accepted only for the SYNC the last FEEDBACK answered."""
+    """Mode -1: the master's DEMAND, accepted only for the SYNC the last FEEDBACK answered.
+
+    Between two SYNCs the axis applies the last DEMAND it accepted; when none came in a period (the
+    frame was lost, or refused as stale) it holds the one before. The FEEDBACK that answers a SYNC
+    tells the master so for the last two periods (0x2011 bits DEMAND_HELD and DEMAND_HELD_BEFORE),
+    so that one lost FEEDBACK or SYNC does not hide it. A period is the span between two SYNCs;
+    when SYNCs were lost (the counter skipped), the last period is the 0x1006 period before this
+    SYNC and the one before is the rest of the span (the master sent its DEMANDs of those periods
+    with the counter of the last SYNC answered, so only their arrival tells them apart).
+
+    Before the first DEMAND accepted in the mode nothing is held (the 0 V of entering the mode is
+    no master's demand); a SYNC repeated with the same counter (a duplicate) is the same period."""
 
     def __init__(self) -> None:
         self.sync_counter = -1  #: counter of the last SYNC processed
@@ -70,13 +81,33 @@ class CyclicDemand:
         self.last_accepted = 0  #: tick of the last accepted DEMAND (or of entering the mode)
         self.followed = False  #: a DEMAND was accepted since the last SYNC (statusword bit 12)
         self.stale = 0  #: DEMANDs refused for a counter that is not the last SYNC's
+        self.held = False  #: no DEMAND was accepted in the last period (0x2011 bit 4)
+        self.held_before = False  #: nor in the one before it (0x2011 bit 5)
+        self._accepted: list[int] = []  #: ticks of the DEMANDs accepted since the last SYNC
+        self._engaged = False  #: a DEMAND was accepted before the last SYNC: there is one to hold
 
     def restart(self, now: int) -> None:
         self.voltage = 0
         self.last_accepted = now
         self.followed = False
+        self.held = self.held_before = self._engaged = False
+        self._accepted = []
 
-    def on_sync(self, counter: int) -> None:
+    def on_sync(self, counter: int, now: int = 0, period_ticks: int = 0, overflow: int = 240) -> None:
+        """A SYNC with ``counter`` at tick ``now``; ``period_ticks`` is 0x1006, ``overflow`` 0x1019."""
+        if counter != self.sync_counter:
+            gap = (counter - self.sync_counter) % overflow if self.sync_counter > 0 else 1
+            acc = self._accepted
+            if gap <= 1:
+                self.held_before = self.held
+                self.held = self._engaged and not acc
+            else:  # SYNCs lost in between: split the span one period before this SYNC
+                split = now - period_ticks
+                early = any(t < split for t in acc)
+                self.held_before = self._engaged and not early
+                self.held = (self._engaged or early) and not any(t >= split for t in acc)
+            self._engaged = self._engaged or bool(acc)
+            self._accepted = []
         self.sync_counter = counter
         self.followed = False
 
@@ -87,6 +118,7 @@ class CyclicDemand:
         self.voltage = voltage
         self.last_accepted = now
         self.followed = True
+        self._accepted.append(now)
         return True
 
     def timed_out(self, now: int, period_ticks: int) -> bool:

@@ -19,11 +19,16 @@ if TYPE_CHECKING:
 
 
 def flags(fw: AxisFirmware) -> int:
-    """0x2011."""
+    """0x2011. The DEMAND_HELD bits only in mode -1 with the operation enabled, where DEMANDs are
+    applied."""
+    cyc = fw.cyclic
+    cyclic = fw.drive.state is DriveState.OPERATION_ENABLED and fw.drive.mode is Mode.CYCLIC_VOLTAGE
     return ((AxisFlag.CALIBRATED if fw.calibrated else 0)
             | (AxisFlag.DEMAND_CLIPPED if fw.demand_clipped else 0)
             | (AxisFlag.LIMIT_ACTIVE if fw.limit_active else 0)
-            | (AxisFlag.MOVE_DONE if fw.motion.done else 0))
+            | (AxisFlag.MOVE_DONE if fw.motion.done else 0)
+            | (AxisFlag.DEMAND_HELD if cyclic and cyc.held else 0)
+            | (AxisFlag.DEMAND_HELD_BEFORE if cyclic and cyc.held_before else 0))
 
 
 def statusword(fw: AxisFirmware) -> int:

@@ -117,13 +117,13 @@ def get_data(fw: AxisFirmware) -> None:
         if isinstance(frame, m.Sync):
             if not fw.nmt.offers(Service.SYNC):
                 continue
+            limit = int(fw.store.get(Ix.SYNC_OVERFLOW)) or 240
             if frame.counter is None:
-                limit = int(fw.store.get(Ix.SYNC_OVERFLOW)) or 240
                 fw._sync_count = fw._sync_count % limit + 1
                 counter = fw._sync_count
             else:
                 counter = frame.counter
-            fw.cyclic.on_sync(counter)
+            fw.cyclic.on_sync(counter, fw.now, config(fw).period_ticks, limit)
             fw.motion.on_sync(counter, arrived)
             if pdo_on:
                 fw._sync_pending = (counter, fw.position)

@@ -17,6 +17,7 @@ import math
 from collections import deque
 
 import numpy as np
+from scipy import linalg
 
 from master.models import Theta, coriolis_ratio, four_point_velocity, inverse_pd, inverse_vd
 
@@ -59,14 +60,43 @@ class FdcVd:
 
 class FdcPd:
     """Full dynamic compensation with model PD: positions only. ``n_gains`` = 3 is Eq 4-34
-    (chapter 4), 4 is Eq 5-2 (chapter 5)."""
+    (chapter 4), 4 is Eq 5-2 (chapter 5).
+
+    **Held demands** (``make_up_held``). Over a lossy bus a DEMAND can miss its period: the axis
+    then holds the demand before it over that period, and says so in the next FEEDBACK or the one
+    after (0x2011 bits DEMAND_HELD, DEMAND_HELD_BEFORE; ``demand(..., held=...)``). The arm has
+    missed the impulse Δt·ΔU (ΔU = the demand sent - the demand held) and lags the path by the
+    position and velocity that impulse would have given it. Fed back through Eq 5-2, that lag would
+    be one sudden error sample, which the reference model (four poles at z = 0.6) does not remove
+    at once but carries on and amplifies for several periods before it decays. The master knows
+    this disturbance, so it cancels it as a known input instead:
+
+    * the next ``make_up_periods`` demands carry the make-up terms that bring the deviation's
+      position and velocity back to zero at the end of them, computed in the linear model of the
+      deviation H Ä + diag(Θ4, Θ5) Ȧ = U (Eq 2-65 less the Coriolis terms, H at the present A),
+      exact over each period for a demand held (:func:`held_demand_make_up`). Two periods would
+      be the least that can do it; three share it out, so that each make-up term is smaller and a
+      make-up demand that is itself lost (held for one more period) costs less;
+    * meanwhile the law sees the measured positions less the deviation that model predicts (and a
+      stand-in for a lost FEEDBACK, :meth:`predicted`, includes it), so the Eq 5-2 errors and the
+      PD model's history are those of the arm had the demand arrived; what remains (the model's
+      own error) is fed back as ever.
+
+    A make-up demand that is itself lost is a held demand like any other: its deficit (what the
+    arm should have got, make-up included, less what it got) is made up in turn, by superposition.
+    A loss the axis cannot report (both FEEDBACKs after it lost) is left to the feedback. Without a
+    held demand nothing changes: the law is Eq 5-2.
+    """
 
     name = "fdc-pd"
 
-    def __init__(self, theta: Theta, dt: float, pole: float = 0.6, n_gains: int = 4) -> None:
+    def __init__(self, theta: Theta, dt: float, pole: float = 0.6, n_gains: int = 4,
+                 make_up_held: bool = True, make_up_periods: int = 3) -> None:
         self.theta = theta
         self.dt = dt
         self.gains = pd_gains(pole, n_gains)
+        self.make_up_held = make_up_held
+        self.make_up_periods = make_up_periods
         self.reset()
 
     def reset(self, A0: np.ndarray | None = None) -> None:
@@ -75,23 +105,112 @@ class FdcPd:
         self.E_hist: deque[np.ndarray] = deque([np.zeros(2) for _ in range(len(self.gains))],
                                                maxlen=len(self.gains))
         self._a_star: np.ndarray | None = None
+        self._step = 0  #: the sample of the next demand
+        #: per recent sample p: the demand sent for it, the demand the arm got as far as the axes
+        #: have told, and per joint whether they have told; p = -1 is the zero demand before
+        self._sent: dict[int, np.ndarray] = {-1: np.zeros(2)}
+        self._applied: dict[int, np.ndarray] = {-1: np.zeros(2)}
+        self._told: dict[int, np.ndarray] = {-1: np.ones(2, dtype=bool)}
+        #: per coming sample: (make-up demand [counts], deviation of the arm from the law's view [rad])
+        self._plan: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.made_up = 0  #: held demands made up (joint-periods)
 
     def predicted(self) -> np.ndarray | None:
         """The position the model expects at the next sample: the A*(k+1) the last demand was
-        computed to reach (Eq 5-2), or None before the first demand. The master stands it in for a
-        FEEDBACK lost on the bus: with the model right it is where the arm is."""
-        return None if self._a_star is None else self._a_star.copy()
+        computed to reach (Eq 5-2), plus the deviation of a held demand still being made up; None
+        before the first demand. The master stands it in for a FEEDBACK lost on the bus: with the
+        model right it is where the arm is."""
+        if self._a_star is None:
+            return None
+        plan = self._plan.get(self._step)
+        return self._a_star + plan[1] if plan is not None else self._a_star.copy()
 
-    def demand(self, A: np.ndarray, Ad: np.ndarray, Ad_next: np.ndarray) -> np.ndarray:
-        """U(k) from the measured A(k), desired A_d(k) and A_d(k+1)."""
-        self.A_hist.appendleft(np.asarray(A, dtype=float))
+    def demand(self, A: np.ndarray, Ad: np.ndarray, Ad_next: np.ndarray,
+               held: np.ndarray | None = None, told: np.ndarray | None = None) -> np.ndarray:
+        """U(k) from the measured A(k), desired A_d(k) and A_d(k+1).
+
+        ``held`` [2, 2]: the FEEDBACK of A(k) says the axis of joint j held the demand before
+        instead of U(k-1) (``held[0, j]``) or instead of U(k-2) (``held[1, j]``); ``told`` [2]:
+        which joints' A(k) came in a FEEDBACK (a stand-in tells nothing; default both). None:
+        nothing is known held."""
+        A = np.asarray(A, dtype=float)
+        n = self._step
+        if held is not None and self.make_up_held:
+            self._book(n, np.asarray(held, dtype=bool),
+                       np.ones(2, dtype=bool) if told is None else np.asarray(told, dtype=bool), A)
+        plan = self._plan.pop(n, None)
+        if plan is not None:
+            A = A - plan[1]  # where the arm would be had every demand arrived
+        self.A_hist.appendleft(A)
         self.E_hist.appendleft(np.asarray(Ad, dtype=float) - A)  # E(k), E(k-1), ...
         a_star = np.asarray(Ad_next, dtype=float).copy()
         for k, e in zip(self.gains, self.E_hist):
             a_star = a_star + k * e  # Eq 5-2
         self._a_star = a_star
         h = self.A_hist
-        return np.asarray(inverse_pd(self.theta, a_star, h[0], h[1], h[2], h[3], self.dt))
+        u = np.asarray(inverse_pd(self.theta, a_star, h[0], h[1], h[2], h[3], self.dt))
+        if plan is not None:
+            u = u + plan[0]
+        self._sent[n] = u
+        self._applied[n] = u.copy()
+        self._told[n] = np.zeros(2, dtype=bool)
+        for book in (self._sent, self._applied, self._told):
+            book.pop(n - 3, None)
+        self._step = n + 1
+        return u
+
+    def _book(self, n: int, held: np.ndarray, told: np.ndarray, A: np.ndarray) -> None:
+        """What the FEEDBACKs of sample n tell of the demands for samples n-2 and n-1; plan the
+        make-up of each one newly found held."""
+        for back, row in ((2, held[1]), (1, held[0])):  # n-2 first: it is what a held n-1 held
+            p = n - back
+            if p not in self._sent or p - 1 not in self._applied:
+                continue
+            new = told & ~self._told[p]
+            self._told[p] = self._told[p] | told
+            got = np.where(new & row, self._applied[p - 1], self._applied[p])
+            deficit = self._applied[p] - got
+            self._applied[p] = got
+            if not deficit.any():
+                continue
+            self.made_up += int(np.count_nonzero(deficit))
+            th = self.theta
+            c = math.cos(A[1] - A[0])
+            H = np.array([[th.t1, th.t2 * c], [th.t2 * c, th.t3]])
+            for i, (du, dx) in enumerate(held_demand_make_up(H, np.array([th.t4, th.t5]), self.dt,
+                                                             deficit, back,
+                                                             self.make_up_periods)):
+                u0, x0 = self._plan.get(n + i, (np.zeros(2), np.zeros(2)))
+                self._plan[n + i] = (u0 + du, x0 + dx)
+
+
+def held_demand_make_up(H: np.ndarray, friction: np.ndarray, dt: float, deficit: np.ndarray,
+                        late: int, periods: int = 3) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The make-up of a demand short by ``deficit`` [counts] over one period, learnt ``late``
+    periods after that period began: per sample from now on, (the demand to add [counts], the
+    deviation of the arm at that sample [rad]), ``periods`` of them, so that the deviation's
+    position and velocity are zero at the sample after the last (of the demands that do so, the
+    least in the least-squares sense; with two periods they are the only ones).
+
+    The deviation model is H ẍ + diag(friction) ẋ = u with u held over each period (zero-order
+    hold, exact through the matrix exponential); the arm is on the path when the period begins."""
+    Ac = np.zeros((6, 6))
+    Ac[0:2, 2:4] = np.eye(2)
+    Ac[2:4, 2:4] = -np.linalg.solve(H, np.diag(friction))
+    Ac[2:4, 4:6] = np.linalg.inv(H)
+    E = linalg.expm(Ac * dt)
+    Phi, Gam = E[:4, :4], E[:4, 4:]
+    s = Gam @ -np.asarray(deficit, dtype=float)  # (x, ẋ) at the end of the period held
+    for _ in range(late - 1):
+        s = Phi @ s
+    N = periods
+    G = np.hstack([np.linalg.matrix_power(Phi, N - 1 - i) @ Gam for i in range(N)])
+    u = np.linalg.lstsq(G, -(np.linalg.matrix_power(Phi, N) @ s), rcond=None)[0].reshape(N, 2)
+    out = []
+    for i in range(N):
+        out.append((u[i], s[:2].copy()))
+        s = Phi @ s + Gam @ u[i]
+    return out
 
 
 def velocity_from_positions(hist: deque[np.ndarray], dt: float) -> np.ndarray:

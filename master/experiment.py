@@ -16,7 +16,7 @@ from master.models import THETA_TABLE_3_3, Theta
 from master.trajectories import MOVEMENTS, Movement, cycloid
 from protocol import messages as m
 from protocol.cia402 import Mode
-from protocol.dictionary import Ix
+from protocol.dictionary import AxisFlag, Ix
 from protocol.errors import ProtocolError
 
 #: RDC counts per radian.
@@ -200,8 +200,11 @@ class Experiment:
             actual.append(A)
             Ad, Wd = desired(k)
             Ad1, Wd1 = desired(k + 1)
-            if isinstance(law, FdcPd):
-                U = law.demand(A, Ad, Ad1)
+            if isinstance(law, FdcPd):  # with what the FEEDBACKs tell of demands held (lost)
+                told = [mst.axes[nid].missed_feedback == 0 for nid in self.nodes]
+                held = [[t and mst.axes[nid].flag(bit) for t, nid in zip(told, self.nodes)]
+                        for bit in (AxisFlag.DEMAND_HELD, AxisFlag.DEMAND_HELD_BEFORE)]
+                U = law.demand(A, Ad, Ad1, np.array(held), np.array(told))
             else:
                 hist = [A] + hist[:3]
                 W = velocity_from_positions(hist, dt)  # type: ignore[arg-type]

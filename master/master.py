@@ -54,6 +54,7 @@ from protocol.timing import (
 MASTER_NODE_ID = 0x7F
 #: SYNC counters run 1..SYNC_OVERFLOW (0x1019).
 SYNC_OVERFLOW = 240
+_HELD_BITS = AxisFlag.DEMAND_HELD | AxisFlag.DEMAND_HELD_BEFORE
 
 
 def default_eds() -> str:
@@ -405,12 +406,13 @@ class Master:
 
     def _predicted(self, ax: RemoteAxis) -> m.Feedback:
         """The stand-in for a missing FEEDBACK: the last one, its position extrapolated by the
-        last period's motion (a lost frame during a fast move must not read as a standstill)."""
+        last period's motion (a lost frame during a fast move must not read as a standstill), and
+        without the DEMAND_HELD bits: what they told was of the periods before the last one."""
         last = ax.last_feedback
         assert last is not None
         p1, p0 = ax.sync_position, ax.prev_position
         step = p1 - p0 if p1 is not None and p0 is not None else 0
-        return replace(last, position=last.position + step)
+        return replace(last, position=last.position + step, flags=last.flags & ~_HELD_BITS)
 
     def _check_frozen(self, ax: RemoteAxis, position: int) -> None:
         demand = ax.last_status.demand if ax.last_status is not None else 0

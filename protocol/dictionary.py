@@ -107,6 +107,12 @@ class AxisFlag:
     DEMAND_CLIPPED = 0x02  #: SetLimits clipped the demand this cycle
     LIMIT_ACTIVE = 0x04  #: a soft position limit blocked the demand
     MOVE_DONE = 0x08  #: the local cycloid (profile position) has ended
+    #: mode -1: no DEMAND was accepted in the period that this SYNC ends: the axis held the one
+    #: before (a lost or stale DEMAND), so the master's demand for that period was not applied
+    DEMAND_HELD = 0x10
+    #: mode -1: the same for the period before that one (reported again, so that one lost FEEDBACK
+    #: or SYNC does not hide it)
+    DEMAND_HELD_BEFORE = 0x20
 
 
 # ----------------------------------------------------------------------------- PDOs
@@ -234,7 +240,8 @@ def _objects_without_pdo() -> list[Object]:
         var(Ix.SYNC_ECHO, "SYNC counter echo", U8, RO, 0, "counter of the SYNC a FEEDBACK answers",
             pdo_mappable=True),
         var(Ix.AXIS_FLAGS, "Axis flags", U8, RO, 0, "bit 0 calibrated, 1 demand clipped, "
-            "2 position limit active, 3 move done", pdo_mappable=True),
+            "2 position limit active, 3 move done, 4 demand held (last period), 5 demand held "
+            "(the period before)", pdo_mappable=True),
         var(Ix.DEMAND_APPLIED, "Demand applied", I16, RO, 0, "after SetLimits [counts]",
             pdo_mappable=True),
         var(Ix.VOLTAGE_DEMAND, "Voltage demand", I16, RW, 0, "mode -1 target [counts]",

@@ -25,8 +25,10 @@ Overrides (``KEY=VALUE``; values are parsed as JSON where they parse, else kept 
 =====================  ===================================================================
 
 Scenarios: ``--scenario FILE`` runs go through :data:`SCENARIO_RUNNER`, a function
-``(path, seed, overrides) -> list[MovementResult]``. The scenario library is not in this tree yet;
-until it is, the hook raises. Install the library's runner with :func:`set_scenario_runner`.
+``(path, seed, overrides) -> list[MovementResult]``: by default :func:`run_scenario`, the scenario
+library's (``hil.scenario``: the file's faults and job on the seed of the row, the robot overrides
+applied; a row whose expected outcome does not hold is a failed row, saying which expectation
+failed). Another runner can be installed with :func:`set_scenario_runner`.
 """
 
 from __future__ import annotations
@@ -84,12 +86,30 @@ class Row:
 ScenarioRunner = Callable[[str, int, dict[str, Any]], list[MovementResult]]
 
 
-def _no_scenarios(path: str, seed: int, overrides: dict[str, Any]) -> list[MovementResult]:
-    raise ValueError(f"--scenario {path}: no scenario library is installed in this tree "
-                     "(hil.campaign.set_scenario_runner)")
+#: overrides that a scenario sets itself (its ``[run]`` table: job, movement, rate)
+_NOT_FOR_SCENARIOS = ("rate", "fdc", "movements")
 
 
-SCENARIO_RUNNER: ScenarioRunner = _no_scenarios
+def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[MovementResult]:
+    """One scenario file on ``seed`` with the robot ``overrides``: the movement's result, or an
+    error naming the expectations that failed (``hil.scenario.evaluate_with_result``)."""
+    from hil import scenario
+
+    bad = [k for k in overrides if k in _NOT_FOR_SCENARIOS]
+    if bad:
+        raise ValueError(f"--set {bad[0]}: a scenario names its own job and movement; overrides that "
+                         f"apply to a scenario: noise_bits, inductance, as_built, fidelity, arm.*, motor.*")
+    sc = dataclasses.replace(scenario.load(path), seed=seed)
+    if "noise_bits" in overrides:
+        sc = dataclasses.replace(sc, noise_bits=int(overrides["noise_bits"]))
+    params = dataclasses.replace(rig_params(overrides), resolver_noise_bits=sc.noise_bits)
+    _, failed, res = scenario.evaluate_with_result(sc, params=params)
+    if failed:
+        raise ValueError(f"{sc.name}: expected outcome does not hold: {'; '.join(failed)}")
+    return [res] if res is not None else []
+
+
+SCENARIO_RUNNER: ScenarioRunner = run_scenario
 
 
 def set_scenario_runner(runner: ScenarioRunner) -> None:

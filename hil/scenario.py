@@ -212,9 +212,19 @@ class _Watch:
     stand_in: list[bool] = field(default_factory=list)
 
 
-def run(sc: Scenario, log_path: str | None = None, with_faults: bool = True) -> dict[str, Any]:
+def run(sc: Scenario, log_path: str | None = None, with_faults: bool = True,
+        params: RigParams | None = None) -> dict[str, Any]:
     """Run one scenario; return its measured figures."""
-    params = RigParams(resolver_noise_bits=sc.noise_bits)
+    return run_with_result(sc, log_path, with_faults, params)[0]
+
+
+def run_with_result(sc: Scenario, log_path: str | None = None, with_faults: bool = True,
+                    params: RigParams | None = None) -> tuple[dict[str, Any], MovementResult | None]:
+    """Run one scenario; return its measured figures and the movement's result (None: the run
+    did not complete). ``params``: the robot (default the design data with the scenario's
+    resolver noise)."""
+    if params is None:
+        params = RigParams(resolver_noise_bits=sc.noise_bits)
     rng = random.Random(sc.seed)
     movement = next(m for m in MOVEMENTS if m.name == sc.movement)
     faults = list(sc.faults) if with_faults else []
@@ -231,7 +241,7 @@ def run(sc: Scenario, log_path: str | None = None, with_faults: bool = True) -> 
             outcome = asyncio.run(_main(mst, rig, bus, inj, movement, sc, watch))
             watch.t_end = rig.now
             rig.advance_to(rig.now + int(round(sc.after_s * TICK_HZ)))
-            return _figures(outcome, rig, bus, mst, inj, watch)
+            return _figures(outcome, rig, bus, mst, inj, watch), outcome[1]
         finally:
             bus.shutdown()
 
@@ -360,10 +370,11 @@ def _figures(outcome: tuple[str, MovementResult | None], rig: Rig, bus: Embedded
 
 
 @lru_cache(maxsize=16)
-def _reference_tip_error(job: str, movement: str, seed: int, noise_bits: int, max_missed: int) -> float:
+def _reference_tip_error(job: str, movement: str, seed: int, noise_bits: int, max_missed: int,
+                         params: RigParams | None = None) -> float:
     """The fault-free run's tip error [mm] (cached: several scenarios share it)."""
     sc = Scenario("reference", "", "<reference>", seed, job, movement, 0.0, noise_bits, max_missed)
-    return float(run(sc, with_faults=False)["tip_error_mm"])
+    return float(run(sc, with_faults=False, params=params)["tip_error_mm"])
 
 
 # ------------------------------------------------------------------ checking
@@ -373,12 +384,21 @@ def needs_reference(sc: Scenario) -> bool:
 
 def evaluate(sc: Scenario, log_path: str | None = None) -> tuple[dict[str, Any], list[str]]:
     """Run ``sc`` and check its ``[expect]``: (figures, failed expectations)."""
-    fig = run(sc, log_path)
+    fig, failed, _ = evaluate_with_result(sc, log_path)
+    return fig, failed
+
+
+def evaluate_with_result(sc: Scenario, log_path: str | None = None, params: RigParams | None = None
+                         ) -> tuple[dict[str, Any], list[str], MovementResult | None]:
+    """:func:`evaluate`, with the movement's result, on the robot ``params`` (the fault-free
+    reference runs on the same robot)."""
+    fig, res = run_with_result(sc, log_path, params=params)
     if needs_reference(sc):
-        ref = _reference_tip_error(sc.job, sc.movement, sc.seed, sc.noise_bits, sc.max_missed_feedback)
+        ref = _reference_tip_error(sc.job, sc.movement, sc.seed, sc.noise_bits, sc.max_missed_feedback,
+                                   params)
         fig["reference_tip_error_mm"] = ref
         fig["tip_error_ratio"] = fig["tip_error_mm"] / ref if ref > 0 else math.inf
-    return fig, check(sc, fig)
+    return fig, check(sc, fig), res
 
 
 def check(sc: Scenario, fig: dict[str, Any]) -> list[str]:

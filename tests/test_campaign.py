@@ -41,10 +41,27 @@ def test_overrides_reach_the_robot() -> None:
     assert p.arm.m2 == 2 * base.arm.m2 and p.motor.R == 1.5 * base.motor.R
 
 
-def test_scenario_hook_until_the_library_lands() -> None:
-    """A scenario run goes through the hook; without a library it is a failed row, not a crash."""
-    row = campaign.run_one(RunSpec("hil/scenarios/x.toml", (), 0))
-    assert row.error is not None and "scenario" in row.error
+def test_scenario_rows_are_the_scenario_library_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A scenario row is the library's own run of that file on the row's seed (hil.scenario,
+    evaluated directly as the second method); a file whose expected outcome does not hold, or an
+    override a scenario sets itself, is a failed row that says why, never a crash."""
+    import dataclasses
+
+    from hil import scenario
+
+    path = "hil/scenarios/00-baseline.toml"
+    row = campaign.run_one(RunSpec(path, (), 1))
+    fig, failed = scenario.evaluate(dataclasses.replace(scenario.load(path), seed=1))
+    assert row.error is None and not failed
+    assert row.tip_error_mm == {"I/fdc-pd": pytest.approx(fig["tip_error_mm"], rel=0, abs=0)}
+    strict = tmp_path / "strict.toml"
+    strict.write_text(open(path).read().replace("tip_error_mm_max = 1.0", "tip_error_mm_max = 0.001"))
+    bad = campaign.run_one(RunSpec(str(strict), (), 0))
+    assert bad.error is not None and "tip_error_mm_max = 0.001" in bad.error
+    rate = campaign.run_one(RunSpec(path, (("rate", 200.0),), 0))
+    assert rate.error is not None and "--set rate" in rate.error
+    missing = campaign.run_one(RunSpec(str(tmp_path / "none.toml"), (), 0))
+    assert missing.error is not None and "none.toml" in missing.error
 
 
 def _rows(**kw):  # type: ignore[no-untyped-def]

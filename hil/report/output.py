@@ -7,7 +7,7 @@ from typing import Any
 
 import can
 
-from hil.report import figures, markdown, results
+from hil.report import markdown, results
 from hil.report.run import RunOutcome
 
 #: The CAN log the session writes (candump), and its Vector ASC copy.
@@ -44,6 +44,8 @@ def write(out_dir: Path, outcome: RunOutcome, meta: dict[str, Any]) -> dict[str,
     if log.exists():
         convert_log(log, out_dir / ASC_NAME)
         doc["can_logs"] = [LOG_NAME, ASC_NAME]
+    from hil.report import figures  # matplotlib: imported only by the runs that draw
+
     figs = figures.write_all(out_dir, outcome.result, outcome.true_theta)
     doc["figures"] = figs
     results.write(out_dir / "results.json", doc)

@@ -87,7 +87,7 @@ ScenarioRunner = Callable[[str, int, dict[str, Any]], list[MovementResult]]
 
 
 #: overrides that a scenario sets itself (its ``[run]`` table: job, movement, rate)
-_NOT_FOR_SCENARIOS = ("rate", "fdc", "movements")
+NOT_FOR_SCENARIOS = ("rate", "fdc", "movements")
 
 
 def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[MovementResult]:
@@ -95,7 +95,7 @@ def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[Moveme
     error naming the expectations that failed (``hil.scenario.evaluate_with_result``)."""
     from hil import scenario
 
-    bad = [k for k in overrides if k in _NOT_FOR_SCENARIOS]
+    bad = [k for k in overrides if k in NOT_FOR_SCENARIOS]
     if bad:
         raise ValueError(f"--set {bad[0]}: a scenario names its own job and movement; overrides that "
                          f"apply to a scenario: noise_bits, inductance, as_built, fidelity, arm.*, motor.*")

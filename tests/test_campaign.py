@@ -97,3 +97,13 @@ def test_campaign_cli_writes_the_table(tmp_path) -> None:  # type: ignore[no-unt
     assert row["seed"] == 3 and row["overrides"] == {"movements": "I", "noise_bits": 0}
     assert row["tip_error_mm"]["I/ij"] > 0
     assert main(["campaign", "--workers", "0"]) == 1
+
+
+@pytest.mark.parametrize("argv, needle", [
+    (["--scenario", "no-such-file.toml"], "no-such-file.toml"),
+    (["--scenario", "hil/scenarios/00-baseline.toml", "--set", "rate=200"], "--set rate"),
+])
+def test_campaign_cli_refuses_bad_scenario_arguments_before_running(argv, needle, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["campaign", "--seeds", "0", "--workers", "1", "--quiet", *argv]) == 1
+    captured = capsys.readouterr()
+    assert needle in captured.err and "runs in" not in captured.out

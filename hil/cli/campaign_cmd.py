@@ -42,10 +42,28 @@ def _bar(done: int, total: int) -> None:
     sys.stderr.flush()
 
 
+def _check_scenarios(paths: list[str], sets: list[tuple[str, list[Any]]]) -> None:
+    """Every scenario file must load, and no --set may be one a scenario sets itself, before a
+    grid of runs starts."""
+    from hil import scenario
+    from hil.campaign import NOT_FOR_SCENARIOS
+
+    for path in paths:
+        scenario.load(path)  # a ScenarioError names the file and what is wrong with it
+    bad = [key for key, _ in sets if key in NOT_FOR_SCENARIOS]
+    if bad:
+        raise ValueError(f"--set {bad[0]}: not with --scenario (a scenario names its own job and "
+                         f"movement); accepted with --scenario: noise_bits, inductance, as_built, "
+                         f"fidelity, arm.FIELD, motor.FIELD")
+
+
 def run(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValueError(f"--workers: must be >= 1, got {args.workers}")
-    specs = grid(args.scenario or [None], parse_seeds(args.seeds), parse_set(args.sets))
+    sets = parse_set(args.sets)
+    if args.scenario:
+        _check_scenarios(args.scenario, sets)
+    specs = grid(args.scenario or [None], parse_seeds(args.seeds), sets)
     t0 = time.perf_counter()
     rows = run_campaign(specs, workers=args.workers, dask_address=args.dask_address,
                         progress=None if args.quiet else _bar)

@@ -41,7 +41,7 @@ from protocol.cia402 import (
     state_of,
 )
 from protocol.dictionary import DEVICE_TYPE, PROTOCOL_VERSION, AxisFlag, Ix
-from protocol.errors import AxisFaultError, BusError, DecodeError, ProtocolError
+from protocol.errors import AxisFaultError, BusError, DecodeError, ProtocolError, SdoTimeoutError
 from protocol.states import NmtCommand, NmtState
 from protocol.timing import (
     AXIS_TIMEOUT_S,
@@ -118,6 +118,9 @@ class Master:
         #: ends the run
         self.max_missed_feedback = 1
         self.stale_feedback = 0  #: how often a FEEDBACK was reused
+        #: SDO transfers that time out are tried again this many times (lost frames); aborts are final
+        self.sdo_retries = 1
+        self.sdo_retried = 0  #: transfers tried again after a timeout
         #: offset of the SYNC grid from multiples of the period [s]
         self.sync_phase_s = 0.0
         self.axis_timeout_s = AXIS_TIMEOUT_S  #: an axis silent (no heartbeat) this long is lost [s]
@@ -273,12 +276,32 @@ class Master:
         return obj if isinstance(obj, canopen.objectdictionary.ODVariable) else obj[subindex]
 
     async def read(self, node: int, index: int, subindex: int = 0) -> Any:
-        data = await self.axes[node].sdo.upload(index, subindex, SDO_TIMEOUT_S)
+        """Upload one entry, typed by the EDS; a transfer that times out is tried again up to
+        :attr:`sdo_retries` times (a request or response lost on the bus), a server abort never."""
+        sdo = self.axes[node].sdo
+        for attempt in range(self.sdo_retries + 1):
+            try:
+                data = await sdo.upload(index, subindex, SDO_TIMEOUT_S)
+                break
+            except SdoTimeoutError:
+                if attempt == self.sdo_retries:
+                    raise
+                self.sdo_retried += 1
         return self._var(index, subindex).decode_raw(data)
 
     async def write(self, node: int, index: int, value: Any, subindex: int = 0) -> None:
-        await self.axes[node].sdo.download(index, subindex, self._var(index, subindex).encode_raw(value),
-                                           SDO_TIMEOUT_S)
+        """Download one entry, typed by the EDS; retried on a timeout as :meth:`read` is (every
+        entry the master writes is a value, so writing it twice is writing it once)."""
+        raw = self._var(index, subindex).encode_raw(value)
+        sdo = self.axes[node].sdo
+        for attempt in range(self.sdo_retries + 1):
+            try:
+                await sdo.download(index, subindex, raw, SDO_TIMEOUT_S)
+                return
+            except SdoTimeoutError:
+                if attempt == self.sdo_retries:
+                    raise
+                self.sdo_retried += 1
 
     # ------------------------------------------------------------------ NMT and discovery
     def nmt(self, command: NmtCommand, node: int = 0) -> None:

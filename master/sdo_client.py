@@ -29,7 +29,7 @@ from collections import deque
 from collections.abc import Awaitable, Callable
 
 from protocol.dictionary import DICTIONARY
-from protocol.errors import EncodeError, ProtocolError
+from protocol.errors import EncodeError, ProtocolError, SdoTimeoutError
 from protocol.od import DataType, Value
 from protocol.sdo import (
     ABORT_COMMAND,
@@ -188,7 +188,7 @@ class SdoClient:
         while not self._responses:
             if self._now() - start >= timeout_s:
                 self._send(self.request_id, abort_frame(index, subindex, ABORT_TIMEOUT))
-                raise ProtocolError(
+                raise SdoTimeoutError(
                     f"axis {self.node_id}: no SDO response for 0x{index:04X}:{subindex:02X} within "
                     f"{timeout_s * 1e3:g} ms; aborted with 0x{ABORT_TIMEOUT:08X}")
             await self._sleep(self.poll_s)

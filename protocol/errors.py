@@ -41,6 +41,10 @@ class ProtocolError(IcddrError):
     """A peer broke the protocol contract."""
 
 
+class SdoTimeoutError(ProtocolError):
+    """No SDO response within the client's timeout (the client then aborts with 0x05040000)."""
+
+
 class AxisFaultError(IcddrError):
     """An axis latched a fault.
 

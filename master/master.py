@@ -466,9 +466,10 @@ class Master:
             self.rt.jitter_s.append(wall - last[2] - self.period_s)
         self._last_sync_wall = (counter, t_grid, wall)
 
-    def _last_fault(self, nid: int) -> int:
+    def _last_fault(self, nid: int) -> int | None:
+        """The fault of the axis's last fault EMCY; None if none came (lost on the bus)."""
         emcys = [e for e in self.axes[nid].emcys if e.fault]
-        return emcys[-1].fault if emcys else 0
+        return emcys[-1].fault if emcys else None
 
     def calibrated(self, nid: int) -> bool:
         return self.axes[nid].flag(AxisFlag.CALIBRATED)

@@ -48,13 +48,19 @@ class SdoTimeoutError(ProtocolError):
 class AxisFaultError(IcddrError):
     """An axis latched a fault.
 
-    ``code`` is a :class:`protocol.faults.FaultCode`; ``info`` is the fault-specific word.
+    ``code`` is a :class:`protocol.faults.FaultCode`, or None when the master saw the FAULT state in
+    a statusword but not the EMCY that names it (lost on the bus; 0x2006 holds it); ``info`` is the
+    fault-specific word.
     """
 
-    def __init__(self, node_id: int, code: int, info: int = 0) -> None:
+    def __init__(self, node_id: int, code: int | None, info: int = 0) -> None:
         from protocol.faults import describe_fault
 
         self.node_id = node_id
         self.code = code
         self.info = info
-        super().__init__(f"axis {node_id}: fault {code} ({describe_fault(code)}), info={info}")
+        if code is None:
+            super().__init__(f"axis {node_id}: in FAULT, code not known (its EMCY was not received; "
+                             "the axis holds it in 0x2006)")
+        else:
+            super().__init__(f"axis {node_id}: fault {code} ({describe_fault(code)}), info={info}")

@@ -90,15 +90,21 @@ ScenarioRunner = Callable[[str, int, dict[str, Any]], list[MovementResult]]
 NOT_FOR_SCENARIOS = ("rate", "fdc", "movements")
 
 
+def refuse_scenario_overrides(keys: Sequence[str]) -> None:
+    """A scenario names its own job, movement and rate: those overrides are refused."""
+    bad = [k for k in keys if k in NOT_FOR_SCENARIOS]
+    if bad:
+        raise ValueError(f"--set {bad[0]}: not with --scenario (a scenario names its own job and "
+                         f"movement); accepted with --scenario: noise_bits, inductance, as_built, "
+                         f"fidelity, arm.FIELD, motor.FIELD")
+
+
 def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[MovementResult]:
     """One scenario file on ``seed`` with the robot ``overrides``: the movement's result, or an
     error naming the expectations that failed (``hil.scenario.evaluate_with_result``)."""
     from hil import scenario
 
-    bad = [k for k in overrides if k in NOT_FOR_SCENARIOS]
-    if bad:
-        raise ValueError(f"--set {bad[0]}: a scenario names its own job and movement; overrides that "
-                         f"apply to a scenario: noise_bits, inductance, as_built, fidelity, arm.*, motor.*")
+    refuse_scenario_overrides(list(overrides))
     sc = dataclasses.replace(scenario.load(path), seed=seed)
     if "noise_bits" in overrides:
         sc = dataclasses.replace(sc, noise_bits=int(overrides["noise_bits"]))

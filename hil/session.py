@@ -14,6 +14,7 @@ Three ways, chosen by :class:`SessionConfig`:
 from __future__ import annotations
 
 import asyncio
+import contextlib
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import TypeVar
@@ -70,10 +71,8 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
             mst.measure_realtime()
         if started is not None:
             started(mst)
-        if isinstance(clock, RealTimeClock):
-            with clock.paced():
-                return asyncio.run(_master_main(mst, rig, job))
-        return asyncio.run(_master_main(mst, rig, job))
+        with clock.paced() if isinstance(clock, RealTimeClock) else contextlib.nullcontext():
+            return asyncio.run(_master_main(mst, rig, job))
 
 
 def _run_embedded(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],
@@ -125,10 +124,8 @@ def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
                     granting.close()
                 mst.stop_async_rx()
 
-        if isinstance(clock, WallClock):
-            with clock.paced():
-                return asyncio.run(main())
-        return asyncio.run(main())
+        with clock.paced() if isinstance(clock, WallClock) else contextlib.nullcontext():
+            return asyncio.run(main())
 
 
 #: A master facing an external rig in real time waits this long for every axis's heartbeat

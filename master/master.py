@@ -19,10 +19,10 @@ from __future__ import annotations
 import asyncio
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
-from typing import Any
+from typing import Any, TypeVar
 
 import can
 import canopen
@@ -52,6 +52,7 @@ from protocol.timing import (
 )
 
 MASTER_NODE_ID = 0x7F
+_T = TypeVar("_T")
 #: SYNC counters run 1..SYNC_OVERFLOW (0x1019).
 SYNC_OVERFLOW = 240
 _HELD_BITS = AxisFlag.DEMAND_HELD | AxisFlag.DEMAND_HELD_BEFORE
@@ -276,31 +277,29 @@ class Master:
         return obj if isinstance(obj, canopen.objectdictionary.ODVariable) else obj[subindex]
 
     async def read(self, node: int, index: int, subindex: int = 0) -> Any:
-        """Upload one entry, typed by the EDS; a transfer that times out is tried again up to
-        :attr:`sdo_retries` times (a request or response lost on the bus), a server abort never."""
+        """Upload one entry, typed by the EDS (retried on a timeout: :meth:`_retrying`)."""
         sdo = self.axes[node].sdo
-        for attempt in range(self.sdo_retries + 1):
-            try:
-                data = await sdo.upload(index, subindex, SDO_TIMEOUT_S)
-                break
-            except SdoTimeoutError:
-                if attempt == self.sdo_retries:
-                    raise
-                self.sdo_retried += 1
+        data = await self._retrying(lambda: sdo.upload(index, subindex, SDO_TIMEOUT_S))
         return self._var(index, subindex).decode_raw(data)
 
     async def write(self, node: int, index: int, value: Any, subindex: int = 0) -> None:
-        """Download one entry, typed by the EDS; retried on a timeout as :meth:`read` is (every
-        entry the master writes is a value, so writing it twice is writing it once)."""
+        """Download one entry, typed by the EDS (retried on a timeout: every entry the master
+        writes is a value, so writing it twice is writing it once)."""
         raw = self._var(index, subindex).encode_raw(value)
         sdo = self.axes[node].sdo
-        for attempt in range(self.sdo_retries + 1):
+        await self._retrying(lambda: sdo.download(index, subindex, raw, SDO_TIMEOUT_S))
+
+    async def _retrying(self, transfer: Callable[[], Awaitable[_T]]) -> _T:
+        """Run an SDO transfer; one that times out (a request or response lost on the bus) is
+        tried again up to :attr:`sdo_retries` times, a server abort never."""
+        attempt = 0
+        while True:
             try:
-                await sdo.download(index, subindex, raw, SDO_TIMEOUT_S)
-                return
+                return await transfer()
             except SdoTimeoutError:
-                if attempt == self.sdo_retries:
+                if attempt >= self.sdo_retries:
                     raise
+                attempt += 1
                 self.sdo_retried += 1
 
     # ------------------------------------------------------------------ NMT and discovery

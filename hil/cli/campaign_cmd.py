@@ -46,15 +46,11 @@ def _check_scenarios(paths: list[str], sets: list[tuple[str, list[Any]]]) -> Non
     """Every scenario file must load, and no --set may be one a scenario sets itself, before a
     grid of runs starts."""
     from hil import scenario
-    from hil.campaign import NOT_FOR_SCENARIOS
+    from hil.campaign import refuse_scenario_overrides
 
     for path in paths:
         scenario.load(path)  # a ScenarioError names the file and what is wrong with it
-    bad = [key for key, _ in sets if key in NOT_FOR_SCENARIOS]
-    if bad:
-        raise ValueError(f"--set {bad[0]}: not with --scenario (a scenario names its own job and "
-                         f"movement); accepted with --scenario: noise_bits, inductance, as_built, "
-                         f"fidelity, arm.FIELD, motor.FIELD")
+    refuse_scenario_overrides([key for key, _ in sets])
 
 
 def run(args: argparse.Namespace) -> int:

@@ -185,6 +185,19 @@ class EmbeddedBus:
         reads only after the batch, so the log and every delivery are those of the tick loop."""
         return not self.observers and self.sender_filter is None
 
+    def reaches_axes(self) -> bool:
+        """Something pending may reach an axis: a due action, a disturbance, or a frame queued by
+        a node other than the axes (the master's, an extra node's). When not, every wake-up to
+        come (until someone sends) only completes the axes' own frames, which the other axis
+        ignores (``Mailboxes.route``) and the master reads after the rig's advance: the rig may
+        run past those wake-ups and handle them afterwards, in time order (``hil.quiet_run``)."""
+        if self._actions or self.model.disturbed:
+            return True
+        axes = self._axis_index
+        if any(q for n, q in self._fifo.items() if n not in axes):
+            return True
+        return any(self.model.has_pending(n) for n in self.model.nodes if n not in axes)
+
     def on_wake(self, now: int) -> None:
         """The rig reached ``rig.wake_tick``: due actions, then the frames completed by ``now``."""
         actions = self._actions

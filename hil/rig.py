@@ -24,6 +24,7 @@ from axis_fw.board import Board
 from axis_fw.firmware import AxisFirmware
 from hil.physical import RigParams
 from hil.plant import Plant
+from hil.quiet_run import run_quiet
 from protocol.timegrant import TIME_GRANT_IDS
 from protocol.timing import SLICES_PER_CYCLE, TICK_S
 
@@ -51,6 +52,10 @@ class BusModelHook(Protocol):
     def attach(self, rig: Rig) -> None: ...
 
     def on_wake(self, now: int) -> None: ...
+
+    def reaches_axes(self) -> bool:
+        """Something pending may reach an axis (else the wake-ups to come are the axes' own)."""
+        ...
 
     def batch_safe(self) -> bool:
         """True while nothing but the frames' own timing depends on when :meth:`on_wake` runs
@@ -100,6 +105,7 @@ class Rig:
         #: after each interval, the cycle's first interval in the batch)
         self._batch: tuple[int, list[tuple[float, float]], int] | None = None
         self.slices_batched = 0  #: slices run in batches (:meth:`_cycle_batched`), per axis
+        self.quiet_cycles = 0  #: cycles run compiled (:mod:`hil.quiet_run`; in slices_batched too)
         self._plans: dict[tuple[tuple[int, ...], ...], list[tuple[float, float, float]]] = {}
         self._last_plan: dict[int, tuple[Any, ...]] = {}
         self.firmwares: list[AxisFirmware] = []
@@ -130,6 +136,10 @@ class Rig:
         #: drain the buses at the start of :meth:`advance_to` and every cycle (off when a real-time
         #: loop reads them itself, as frames arrive: :mod:`hil.rig_server`)
         self.drain_while_advancing = True
+        #: run quiet cycles compiled (:mod:`hil.quiet_run`): with a bus model (which delivers every
+        #: frame at a wake-up), at full fidelity and with the plant's compiled kernel
+        self._quiet = (batched and bus_model is not None and self.fidelity == "full"
+                       and self.plant.jit)
         self._flush_tx()
 
     def _rdc_reader(self, axis: int) -> Callable[[], int]:
@@ -157,13 +167,25 @@ class Rig:
         pending = self._pending
         b0, b1 = fws[0].board, fws[1].board
         h = PLANT_STEP_TICKS * TICK_S
+        model = self._bus_model
         while self.now < tick:
             if self.batched:
+                if self.wake_tick == self.now + 1 and model is not None and model.batch_safe():
+                    # the start of the next tick: its wake-up first, as the tick loop does (the
+                    # firmwares' clocks still read the tick before), then the tick can be batched
+                    self.now += 1
+                    self._on_wake(self.now)
+                    self.now -= 1
                 s0 = self.now % SLICES_PER_CYCLE
-                # ticks now+1 .. now+(s1-s0); the wake-up tick itself runs in the loop below
-                s1 = min(SLICES_PER_CYCLE, s0 + tick - self.now, s0 + self.wake_tick - 1 - self.now)
-                if self._bus_model is not None and not self._bus_model.batch_safe():
+                if fws[0].tx or fws[1].tx:  # a frame received made an EMCY: the tick sends it
                     s1 = s0
+                else:  # ticks now+1 .. now+(s1-s0); a wake-up tick itself runs in the loop below
+                    s1 = min(SLICES_PER_CYCLE, s0 + tick - self.now,
+                             s0 + self.wake_tick - 1 - self.now)
+                if model is not None and not model.batch_safe():
+                    s1 = s0
+                elif s1 == SLICES_PER_CYCLE and s0 == 0 and self._quiet and run_quiet(self, tick):
+                    continue
                 if (s1 - s0 > 1 and batch.can_batch(fws[0], s0) and batch.can_batch(fws[1], s0)):
                     self._cycle_batched(s0, s1)
                     if self.now % SLICES_PER_CYCLE == 0:

@@ -188,6 +188,17 @@ class CanBusModel:
         """Time up to which the bus has been run [bit times]."""
         return self._now
 
+    def has_pending(self, node: NodeName) -> bool:
+        """``node`` has a frame queued or on the bus, not yet transmitted."""
+        n = self._nodes.get(node)
+        return n is not None and bool(n.pending)
+
+    @property
+    def disturbed(self) -> bool:
+        """An error frame or a corruption is scheduled (fault injection)."""
+        return bool(self._disturbances or self._corrupt_any
+                    or any(n.corrupt for n in self._nodes.values()))
+
     def set_one_shot(self, node: NodeName, one_shot: bool = True) -> None:
         """One-shot mode for a node: a failed frame is dropped, not retransmitted."""
         self._node(node).one_shot = one_shot

@@ -31,6 +31,8 @@ import os
 from collections.abc import Callable, MutableSequence, Sequence
 from typing import Any
 
+from axis_fw.compiled import njit
+
 cos = math.cos
 sin = math.sin
 tanh = math.tanh
@@ -419,35 +421,13 @@ Kernel = Callable[[Any, Any, Any, Any, int, float, float, Any], None]
 
 
 def jit_available() -> bool:
-    """Whether the compiled kernels can be used (numba installed, HIL_PLANT_JIT not 0)."""
+    """Whether the compiled kernels are to be used (HIL_PLANT_JIT not 0)."""
     if os.environ.get("HIL_PLANT_JIT", "1") == "0":
-        return False
-    try:
-        import numba  # type: ignore[import-not-found, unused-ignore]  # noqa: F401
-    except ImportError:
         return False
     return True
 
 
-def _jit(fn: Kernel) -> Kernel | None:
-    """``fn`` compiled by numba (cached on disk), or None where numba is absent or disabled by
-    the environment variable HIL_PLANT_JIT=0."""
-    if os.environ.get("HIL_PLANT_JIT", "1") == "0":
-        return None
-    try:
-        import numba  # type: ignore[import-not-found, unused-ignore]
-    except ImportError:
-        return None
-    compiled: Kernel = numba.njit(cache=_can_cache(), nogil=True)(fn)
-    return compiled
-
-
-def _can_cache() -> bool:
-    """numba's on-disk cache needs a writable place: this package's ``__pycache__`` or
-    NUMBA_CACHE_DIR. On a read-only tree (the CI's VM mounts the host read-only) numba refuses
-    ``cache=True`` outright, so compile without it there."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return True
-    here = os.path.dirname(os.path.abspath(__file__))
-    cache = os.path.join(here, "__pycache__")
-    return os.access(cache if os.path.isdir(cache) else here, os.W_OK)
+#: The kernels compiled by numba (on first call; ``axis_fw.compiled.njit``): what the plant uses
+#: unless HIL_PLANT_JIT=0, and what ``hil.quiet_run`` calls inside its compiled cycles.
+STATIC_JIT: Kernel = njit(static_kernel)
+INDUCTIVE_JIT: Kernel = njit(inductive_kernel)

@@ -362,13 +362,8 @@ def _mean_duties(seq: Sequence[Duties]) -> Duties:
     return (a / n, b / n, c / n)
 
 
-_JIT: list[fast.Kernel | None] | None = None
-
-
 def _jit_kernels() -> list[fast.Kernel | None]:
-    """The compiled (static, inductive) kernels, compiled once per process; [None, None] without
-    numba."""
-    global _JIT
-    if _JIT is None:
-        _JIT = [fast._jit(fast.static_kernel), fast._jit(fast.inductive_kernel)]
-    return _JIT
+    """The compiled (static, inductive) kernels; [None, None] with HIL_PLANT_JIT=0."""
+    if not fast.jit_available():
+        return [None, None]
+    return [fast.STATIC_JIT, fast.INDUCTIVE_JIT]

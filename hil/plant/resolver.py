@@ -7,6 +7,8 @@ import math
 import numpy as np
 
 COUNTS_PER_TURN: int = 65536
+#: Counts per radian of shaft angle.
+COUNTS_PER_RAD: float = COUNTS_PER_TURN / (2 * math.pi)
 _BLOCK = 8192
 
 
@@ -19,14 +21,18 @@ class Resolver:
         self.amplitude = (1 << (noise_bits - 1)) if noise_bits > 0 else 0  #: [counts]
         self._rng = rng
         self._noise: list[int] = []
+        #: the same block as an array, for the compiled quiet cycles (``hil.quiet_run``), which
+        #: take their readings' noise from it and advance ``_i``
+        self.noise_block: np.ndarray = np.zeros(0, dtype=np.int64)
         self._i = 0
 
     def read(self, angle_rad: float) -> int:
-        counts = int(math.floor(angle_rad * (COUNTS_PER_TURN / (2 * math.pi)) + 0.5))
+        counts = int(math.floor(angle_rad * COUNTS_PER_RAD + 0.5))
         if self.amplitude:
             if self._i >= len(self._noise):
                 a = self.amplitude
-                self._noise = self._rng.integers(-a, a + 1, size=_BLOCK).tolist()
+                self.noise_block = self._rng.integers(-a, a + 1, size=_BLOCK)
+                self._noise = self.noise_block.tolist()
                 self._i = 0
             counts += self._noise[self._i]
             self._i += 1

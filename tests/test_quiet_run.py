@@ -1,0 +1,214 @@
+"""The compiled quiet cycles (``axis_fw.quiet_cycle``, ``hil.quiet_run``) against the task table.
+
+* One axis, one cycle, in every kind of state the compiled cycle models (profile position on a
+  cycloid and at its end, cyclic voltage, disabled, commissioning on a ramp and at a window's
+  start, demand clipping, the soft limit and Dangerflag, the following error counting up): the
+  task table run tick by tick with the same four resolver readings leaves the same firmware state.
+  A cycle that would fault on the following error is refused (the rig runs it tick by tick).
+* A lockstep session with and without quiet cycles: the same CAN log byte for byte, and most
+  cycles ran compiled (the session tests of ``tests/test_fast_paths.py`` compare it with the rig
+  ticking every slice).
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+
+import numpy as np
+import pytest
+
+from axis_fw import quiet_cycle as qc
+from axis_fw.calibration import Calibrator
+from axis_fw.firmware import AxisFirmware
+from axis_fw.local_control import Cycloid
+from axis_fw.submodulation import SMPV_TABLE
+from hil import session
+from hil.rig import Rig
+from master.experiment import Experiment, ExperimentConfig
+from master.trajectories import MOVEMENTS
+from protocol.cia402 import DriveState, Mode
+from protocol.dictionary import Ix
+from protocol.faults import FaultCode
+
+Setup = Callable[[AxisFirmware], None]
+
+
+def _firmware(setup: Setup, readings: list[int]) -> AxisFirmware:
+    """An axis at slice 0 of a cycle, its resolver returning ``readings`` in turn."""
+    fw = AxisFirmware(1)
+    fw.store.set(Ix.PRODUCER_HEARTBEAT, 0, 0)  # no heartbeat due in the cycle
+    fw.store.set(Ix.ROT_OFFSET, 0, 1234)
+    fw.board.outputs_enabled = True
+    fw.step(16 * 4)  # whole cycles: tc = 0
+    fw.position = fw.position16 = 30000
+    fw.rrb[:] = [30000] * 4
+    setup(fw)
+    fw.tx.clear()  # the boot-up message: a rig would have sent it
+    it = iter(readings)
+    fw.board.rdc = lambda: next(it)
+    return fw
+
+
+def _state(fw: AxisFirmware) -> tuple[object, ...]:
+    mot, cal = fw.motion, fw.calibrator
+    return (fw.now, fw.tc, fw.position, fw.position16, list(fw.rrb), fw.demand_request,
+            fw.demand_applied, fw.limit_active, fw.demand_clipped, fw.dangerflag,
+            fw.following_error, fw._following_since, fw._smb_front, fw._smb_back,
+            list(fw.board.msrc), fw.board.watchdog_count, mot.target, mot.cycloid is None,
+            mot.done, mot.ij.u_prev, mot.ij.e1, mot.ij.e2, fw._fixed_angle,
+            (cal.step, cal.cycles, cal._window_sum, cal._window_ref) if cal else None,
+            fw.drive.state, fw.fault, fw.tx)
+
+
+def _enable(mode: Mode) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        fw.drive.state = DriveState.OPERATION_ENABLED
+        fw.drive.mode = mode
+        fw.cyclic.last_accepted = fw.now
+    return setup
+
+
+def _profile(start: float, target: float, duration_s: float, ticks_in: int,
+             **store: int) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        _enable(Mode.PROFILE_POSITION)(fw)
+        fw.motion.target = start
+        fw.motion.cycloid = Cycloid(start, target, duration_s)
+        fw.motion.start_tick = fw.now - ticks_in
+        fw.motion.done = False
+        fw.motion.ij.u_prev, fw.motion.ij.e1, fw.motion.ij.e2 = 900.0, 31.0, 27.5
+        for key, value in store.items():
+            index, sub = {"window": (Ix.FOLLOWING_WINDOW, 0), "limit": (Ix.DEMAND_LIMIT, 0),
+                          "soft_max": (Ix.SOFT_LIMITS, 2),
+                          "timeout_ms": (Ix.FOLLOWING_TIMEOUT, 0)}[key]
+            fw.store.set(index, sub, value)
+    return setup
+
+
+def _cyclic(voltage: int) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        _enable(Mode.CYCLIC_VOLTAGE)(fw)
+        fw.cyclic.voltage = voltage
+    return setup
+
+
+def _calibrating(step: int, cycles: int) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        _enable(Mode.COMMISSIONING)(fw)
+        cal = fw.calibrator = Calibrator()
+        cal.step, cal.cycles = step, cycles
+        cal._window_ref, cal._window_sum = 29990, 1234.0
+        fw._fixed_angle = 896
+    return setup
+
+
+CASES: dict[str, Setup] = {
+    "disabled": lambda fw: None,
+    "profile, mid-cycloid": _profile(30000.0, 52000.0, 0.5, 4000),
+    "profile, cycloid ends": _profile(30000.0, 52000.0, 0.5, 11990),
+    "profile, cycloid not begun": _profile(30000.0, 40000.0, 0.5, -100),
+    "profile, demand clipped": _profile(30000.0, 90000.0, 0.1, 1200, limit=3000),
+    "profile, soft limit": _profile(30000.0, 30500.0, 0.1, 100, soft_max=29000),
+    "profile, Dangerflag": _profile(30000.0, 30500.0, 0.1, 100, soft_max=20000),
+    "profile, following error counts": _profile(30000.0, 60000.0, 0.2, 2000, window=50),
+    "cyclic voltage": _cyclic(-7321),
+    "cyclic voltage, reversed": _cyclic(15000),
+    "commissioning, first angle": _calibrating(0, 17),
+    "commissioning, ramp": _calibrating(1, 300),
+    "commissioning, a window begins": _calibrating(2, 450),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_cycle_is_the_task_table(name: str) -> None:
+    setup = CASES[name]
+    rnd = random.Random(name)
+    for _ in range(5):
+        readings = [(30000 + rnd.randint(-400, 400)) & 0xFFFF for _ in range(4)]
+        ref = _firmware(setup, readings)
+        assert qc.quiet_limit(ref) >= ref.now, "the case is a quiet cycle"
+        fw = _firmware(setup, readings)
+        before = _state(ref)
+        ref.step(16)
+        fi, ff = qc.pack(fw)
+        assert qc.run_cycle(fi, ff, np.array(readings, dtype=np.int64), qc.SINE_ARRAY)
+        qc.unpack(fw, fi, ff)
+        assert _state(fw) == _state(ref)
+        assert _state(ref) != before
+
+
+def test_a_cycle_that_faults_on_the_following_error_is_refused() -> None:
+    """The timeout runs out in this cycle: the task table faults, the compiled cycle declines."""
+    def setup(fw: AxisFirmware) -> None:
+        _profile(30000.0, 60000.0, 0.2, 2000, window=50, timeout_ms=0)(fw)
+        fw._following_since = fw.now - 10
+    readings = [30000] * 4
+    ref = _firmware(setup, readings)
+    ref.step(16)
+    assert ref.fault is FaultCode.FOLLOWING_ERROR
+    fw = _firmware(setup, readings)
+    fi, ff = qc.pack(fw)
+    assert not qc.run_cycle(fi, ff, np.array(readings, dtype=np.int64), qc.SINE_ARRAY)
+
+
+def test_states_the_compiled_cycle_does_not_model_are_not_quiet() -> None:
+    cases: list[Setup] = [
+        lambda fw: fw.mail.fast.append((fw.now, 0x080, b"\x01")),
+        lambda fw: setattr(fw, "_sync_pending", (1, 0)),
+        lambda fw: setattr(fw, "dangerflag", True),
+        lambda fw: setattr(fw.drive, "state", DriveState.QUICK_STOP_ACTIVE),
+        lambda fw: fw.inject_stall(3),
+    ]
+    for setup in cases:
+        assert qc.quiet_limit(_firmware(setup, [])) == -1
+
+
+def test_timers_bound_the_quiet_cycles() -> None:
+    """The next heartbeat (SendData, slice 10 at now + 11) and the demand timeout (GetMode,
+    slice 3 at now + 4, three periods of 0x1006 after the last DEMAND)."""
+    def beat(fw: AxisFirmware) -> None:
+        fw.store.set(Ix.PRODUCER_HEARTBEAT, 0, 100)
+        fw.hb.next_due = fw.now + 100
+    fw = _firmware(beat, [])
+    assert qc.quiet_limit(fw) == fw.now + 100 - 12
+    fw = _firmware(_cyclic(100), [])
+    period = int(fw.store.get(Ix.CYCLE_PERIOD)) * 24_000 // 1_000_000
+    assert qc.quiet_limit(fw) == fw.now + 3 * period - 4
+
+
+def test_smpv_codes_cover_the_buffers() -> None:
+    """Every SMPV set the firmware writes has its 11-bit code (the buffers' compiled form)."""
+    fw = AxisFirmware(1)
+    fi, _ = qc.pack(fw)
+    assert [SMPV_TABLE[c] for c in fi[qc.FRONT:qc.FRONT + 3]] == fw._smb_front
+
+
+def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, Rig]:
+    path = f"{tmp_path}/{'q' if quiet else 'b'}.log"
+    rigs: list[Rig] = []
+
+    def rig(*a, **k):  # type: ignore[no-untyped-def]
+        rigs.append(Rig(*a, **k))
+        rigs[-1]._quiet = rigs[-1]._quiet and quiet
+        return rigs[-1]
+
+    monkeypatch.setattr(session, "Rig", rig)
+
+    async def job(mst, rig):  # type: ignore[no-untyped-def]
+        return await Experiment(mst, ExperimentConfig(movements=(MOVEMENTS[1],))).run_all()
+
+    session.run_session(session.SessionConfig(seed=3, log_path=path), job)
+    with open(path, "rb") as f:
+        return f.read(), rigs[0]
+
+
+def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """Commissioning, homing, movement II with IJ and FDC: byte-identical logs, and in the run with
+    quiet cycles most of the cycles ran compiled."""
+    a, rig_a = _session(tmp_path, False, monkeypatch)
+    b, rig_b = _session(tmp_path, True, monkeypatch)
+    assert len(a) > 10_000 and a == b
+    assert rig_a.quiet_cycles == 0
+    assert rig_b.quiet_cycles * 16 > 0.6 * rig_b.now

@@ -29,3 +29,10 @@ def can_cache(module_file: str) -> bool:
 def njit(fn: F) -> F:
     """``fn`` compiled in nopython mode (no Python objects inside; the GIL released)."""
     return cast(F, numba.njit(cache=can_cache(fn.__code__.co_filename), nogil=True)(fn))
+
+
+def njit_inline(fn: F) -> F:
+    """:func:`njit`, and inlined into the compiled functions that call it (no call, no reference
+    counting of its array arguments: for the small functions of a per-slice loop)."""
+    return cast(F, numba.njit(cache=can_cache(fn.__code__.co_filename), nogil=True,
+                              inline="always")(fn))

@@ -1,8 +1,8 @@
-"""A quiet 16-slice cycle of one axis, compiled: what the task table does in a cycle in which no
-frame arrives, none leaves and no timer runs out (``hil.quiet_run`` runs many such cycles, of both
-axes and the plant, in one call).
+"""Quiet slices of one axis, compiled: what the task table does while no frame arrives, none
+leaves and no timer runs out (``hil.quiet_run`` runs many such slices, of both axes and the
+plant, in one call).
 
-In such a cycle the tasks reduce to the control path of Table 5.1:
+In such slices the tasks reduce to the control path of Table 5.1:
 
 * Actuation swaps the SMPV buffers at slice 0 and writes one SMPV set every even slice;
 * ReadResolver four times (slices 1, 5, 9, 13) and ProcessReadings (slice 13): the mean of the
@@ -14,10 +14,12 @@ In such a cycle the tasks reduce to the control path of Table 5.1:
   into the back buffer.
 
 GetData, GetMode and SendData find nothing to do, Safety finds no condition and the watchdog stays
-reloaded: :func:`quiet_limit` says up to which cycle that holds, from the firmware's own timers.
-The buffers hold 11-bit phase codes (the SMPV set of code d is ``SMPV_TABLE[d]``), so a cycle needs
-no Python object. ``tests/test_quiet_run.py`` checks the cycles against the task table run tick by
-tick: byte-identical CAN logs and equal firmware state.
+reloaded: :func:`quiet_limit` says up to which tick that holds, from the firmware's own timers;
+:func:`refuses` names the slices that would do more (a following-error fault, the end of a
+commissioning window), which the rig runs itself. The buffers hold 11-bit phase codes (the SMPV
+set of code d is ``SMPV_TABLE[d]``), so a slice needs no Python object. ``tests/test_quiet_run.py``
+checks the slices against the task table run tick by tick: equal firmware state, and
+byte-identical CAN logs of whole sessions.
 
 Integer state (``fi``, :data:`FI`) and float state (``ff``, :data:`FF`) are packed by :func:`pack`
 and written back by :func:`unpack`.
@@ -34,7 +36,7 @@ import numpy as np
 from axis_fw import tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
-from axis_fw.compiled import njit
+from axis_fw.compiled import njit_inline
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
 from protocol.cia402 import DriveState, Mode
@@ -47,7 +49,8 @@ if TYPE_CHECKING:
 (NOW, POSITION, POSITION16, RRB, _RRB1, _RRB2, _RRB3, RRB_I, KIND, POWER, OUTPUTS, VOLTAGE,
  REQUEST, APPLIED, LIMIT_ACTIVE, CLIPPED, DANGER, FOLLOWING_ERROR, FOLLOWING_SINCE, CYCLOID,
  START_TICK, FRONT, _F1, _F2, BACK, _B1, _B2, DEMAND_LIMIT, SOFT_MIN, SOFT_MAX, MARGIN, ROT_OFFSET,
- WINDOW, FOLLOWING_TIMEOUT, CAL_DEMAND, CAL_STEP, CAL_CYCLES, CAL_REF, CAL_ANGLE, N_FI) = range(40)
+ WINDOW, FOLLOWING_TIMEOUT, CAL_DEMAND, CAL_STEP, CAL_CYCLES, CAL_REF, CAL_ANGLE, TC,
+ N_FI) = range(41)
 FI = N_FI
 #: Index of each float in ``ff``.
 (TARGET, U_PREV, E1, E2, B1, A1, A2, A3, CYC_START, CYC_DELTA, CYC_DURATION, CAL_SUM,
@@ -71,7 +74,7 @@ _CODE_OF = {t: d for d, t in enumerate(SMPV_TABLE)}  # SMPV set -> its 11-bit co
 _TWO_PI = 2.0 * math.pi
 _NEVER = sys.maxsize // 4
 
-@njit
+@njit_inline
 def _sine16(angle16: int, table: Any) -> int:
     """``sine_table.sine16``: the quarter-wave ROM folded over the turn."""
     n = ((angle16 & 0xFFFF) >> 5) & 2047
@@ -84,24 +87,22 @@ def _sine16(angle16: int, table: Any) -> int:
     return sign * table[n]
 
 
-@njit
+@njit_inline
 def _code(d: int) -> int:
     return 0 if d < 0 else (D_MAX if d > D_MAX else d)
 
 
-@njit
+@njit_inline
 def _round(x: float) -> int:
     """Python's ``int(round(x))``: to the nearest integer, ties to even."""
     return int(np.rint(x))
 
 
-@njit
-def _calibrate(fi: Any, ff: Any) -> bool:
-    """``Calibrator.update`` and ``angle16`` for a cycle inside a settling window (False at a
-    window's end or the dwell limit: the caller leaves that cycle to the task table)."""
+@njit_inline
+def _calibrate(fi: Any, ff: Any) -> None:
+    """``Calibrator.update`` and ``angle16`` for a cycle inside a settling window (a window's end
+    and the dwell limit: :func:`refuses`)."""
     cycles = fi[CAL_CYCLES] + 1
-    if cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES:
-        return False
     fi[CAL_CYCLES] = cycles
     p16 = fi[POSITION16]
     if cycles % SETTLE_WINDOW_CYCLES == 1:
@@ -117,24 +118,46 @@ def _calibrate(fi: Any, ff: Any) -> bool:
         d = ((target - prev + 32768) & 0xFFFF) - 32768
         frac = min(1.0, cycles / RAMP_CYCLES)
         fi[CAL_ANGLE] = (prev + _round(d * frac)) & 0xFFE0
-    return True
 
 
-@njit
-def run_cycle(fi: Any, ff: Any, readings: Any, sine: Any) -> bool:
-    """One quiet cycle of the task table from slice 0 (``fi[NOW]`` = the tick before it), with the
-    four resolver readings [counts] it takes. Returns False, leaving ``fi`` and ``ff`` part-way,
-    where the cycle would do what it does not model (a following-error fault): the caller goes
-    back to the cycle's start and runs it tick by tick."""
-    base = fi[NOW]
-    # slice 0: Actuation swaps the buffers (the back one is rewritten at slice 15)
-    for p in range(3):
-        fi[FRONT + p] = fi[BACK + p]
-    # slices 1, 5, 9, 13: ReadResolver; slice 13: ProcessReadings (tasks.process_readings)
-    i = fi[RRB_I]
-    for r in range(4):
-        fi[RRB + i] = readings[r] & 0xFFFF
-        i = (i + 1) & 3
+@njit_inline
+def _target(fi: Any, ff: Any, now: int) -> float:
+    """The cycloid's reference at ``now`` (``LocalMotion.update``, Eq 5-3) [counts]."""
+    if not fi[CYCLOID]:
+        return ff[TARGET]
+    t = (now - fi[START_TICK]) / TICK_HZ
+    dur = ff[CYC_DURATION]
+    if t <= 0.0:
+        return ff[CYC_START]
+    if t >= dur:
+        return ff[CYC_START] + ff[CYC_DELTA]
+    x = t / dur
+    return ff[CYC_START] + ff[CYC_DELTA] * (x - math.sin(_TWO_PI * x) / _TWO_PI)
+
+
+@njit_inline
+def refuses(fi: Any, ff: Any, s: int) -> bool:
+    """Slice ``s`` would do what the compiled slices do not model: in Application, a following-
+    error fault (``tasks._check_following_error``), or a settling window's end or the dwell
+    limit of commissioning (``Calibrator.update``). The caller runs that slice itself."""
+    if s != 14:
+        return False
+    kind = fi[KIND]
+    if kind == KIND_CALIBRATE:
+        cycles = fi[CAL_CYCLES] + 1
+        return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
+    if kind != KIND_PROFILE:
+        return False
+    now = fi[NOW] + 1
+    err = _round(_target(fi, ff, now)) - fi[POSITION]
+    window = fi[WINDOW]
+    return (window != 0xFFFFFFFF and abs(err) > window and fi[FOLLOWING_SINCE] >= 0
+            and now - fi[FOLLOWING_SINCE] > fi[FOLLOWING_TIMEOUT])
+
+
+@njit_inline
+def _process_readings(fi: Any) -> None:
+    """``tasks.process_readings``: the mean of the read buffer, unwrapped around the position."""
     ref = fi[POSITION16]
     acc = 0
     for r in range(4):
@@ -143,46 +166,41 @@ def run_cycle(fi: Any, ff: Any, readings: Any, sine: Any) -> bool:
     step = _round(acc / 4)
     fi[POSITION] += step
     fi[POSITION16] = (ref + step) & 0xFFFF
-    # slice 14: Application (tasks.application, motion.LocalMotion.update)
+
+
+@njit_inline
+def _application(fi: Any, ff: Any, now: int) -> None:
+    """``tasks.application`` (no refusal: see :func:`refuses`)."""
     kind = fi[KIND]
     if kind == KIND_PROFILE:
-        now = base + 15
-        if fi[CYCLOID]:
-            t = (now - fi[START_TICK]) / TICK_HZ
-            dur = ff[CYC_DURATION]
-            if t <= 0.0:
-                target = ff[CYC_START]
-            elif t >= dur:
-                target = ff[CYC_START] + ff[CYC_DELTA]
-            else:
-                x = t / dur
-                target = ff[CYC_START] + ff[CYC_DELTA] * (x - math.sin(_TWO_PI * x) / _TWO_PI)
-            ff[TARGET] = target
-            if t >= dur:
-                fi[CYCLOID] = 0
-        e = ff[TARGET] - fi[POSITION]
+        target = _target(fi, ff, now)
+        ff[TARGET] = target
+        if fi[CYCLOID] and (now - fi[START_TICK]) / TICK_HZ >= ff[CYC_DURATION]:
+            fi[CYCLOID] = 0
+        e = target - fi[POSITION]  # IjController.update, Eq 5-4
         u = ff[B1] * ff[U_PREV] + ff[A1] * e + ff[A2] * ff[E1] + ff[A3] * ff[E2]
         ff[E2] = ff[E1]
         ff[E1] = e
         fi[REQUEST] = _round(u)
-        err = _round(ff[TARGET]) - fi[POSITION]  # tasks._check_following_error
+        err = _round(target) - fi[POSITION]  # tasks._check_following_error
         fi[FOLLOWING_ERROR] = err
         window = fi[WINDOW]
         if window == 0xFFFFFFFF or abs(err) <= window:
             fi[FOLLOWING_SINCE] = -1
         elif fi[FOLLOWING_SINCE] < 0:
             fi[FOLLOWING_SINCE] = now
-        elif now - fi[FOLLOWING_SINCE] > fi[FOLLOWING_TIMEOUT]:
-            return False
     elif kind == KIND_CYCLIC:
         fi[REQUEST] = fi[VOLTAGE]
     elif kind == KIND_CALIBRATE:
-        if not _calibrate(fi, ff):
-            return False
+        _calibrate(fi, ff)
         fi[REQUEST] = 0
     else:
         fi[REQUEST] = 0
-    # slice 15: SetLimits (tasks.set_limits)
+
+
+@njit_inline
+def _limits_and_phases(fi: Any, ff: Any, sine: Any) -> None:
+    """``tasks.set_limits`` then ``tasks.phase_demands`` (``commutation.phase_demands``)."""
     u = fi[REQUEST] if fi[POWER] else 0
     lim = fi[DEMAND_LIMIT]
     fi[CLIPPED] = 1 if abs(u) > lim else 0
@@ -199,21 +217,50 @@ def run_cycle(fi: Any, ff: Any, readings: Any, sine: Any) -> bool:
         fi[DANGER] = 1
     fi[APPLIED] = u
     ff[U_PREV] = float(u)
-    # slice 15: PhaseDemands (tasks.phase_demands, commutation.phase_demands)
     if not fi[POWER] or not fi[OUTPUTS]:
         for p in range(3):
             fi[BACK + p] = D_ZERO
+        return
+    if fi[KIND] == KIND_CALIBRATE:  # a fixed field angle, at the commissioning demand
+        angle = fi[CAL_ANGLE]
+        u = min(fi[CAL_DEMAND], fi[DEMAND_LIMIT])
     else:
-        if kind == KIND_CALIBRATE:  # a fixed field angle, at the commissioning demand
-            angle = fi[CAL_ANGLE]
-            u = min(fi[CAL_DEMAND], fi[DEMAND_LIMIT])
-        else:
-            angle = (6 * (fi[POSITION16] - fi[ROT_OFFSET])) & 0xFFFF
-        amp11 = u >> 5
-        fi[BACK] = _code(D_ZERO + ((amp11 * _sine16(angle, sine)) >> 15))
-        fi[BACK + 1] = _code(D_ZERO + ((amp11 * _sine16(angle - 21845, sine)) >> 15))
-        fi[BACK + 2] = _code(D_ZERO + ((amp11 * _sine16(angle - 43691, sine)) >> 15))
-    fi[NOW] = base + 16
+        angle = (6 * (fi[POSITION16] - fi[ROT_OFFSET])) & 0xFFFF
+    amp11 = u >> 5
+    fi[BACK] = _code(D_ZERO + ((amp11 * _sine16(angle, sine)) >> 15))
+    fi[BACK + 1] = _code(D_ZERO + ((amp11 * _sine16(angle - 21845, sine)) >> 15))
+    fi[BACK + 2] = _code(D_ZERO + ((amp11 * _sine16(angle - 43691, sine)) >> 15))
+
+
+@njit_inline
+def is_read_slice(s: int) -> bool:
+    """ReadResolver runs in slices 1, 5, 9 and 13 (``schedule.SLICE_TABLE``)."""
+    return s & 3 == 1
+
+
+@njit_inline
+def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
+    """One quiet slice (``fi[TC]``) at tick ``fi[NOW] + 1``; ``reading`` is the RDC's counts in a
+    read slice. Returns False, changing nothing, where :func:`refuses`."""
+    s = fi[TC]
+    if refuses(fi, ff, s):
+        return False
+    now = fi[NOW] + 1
+    if s == 0:  # Actuation swaps the buffers (the back one is rewritten at slice 15)
+        for p in range(3):
+            fi[FRONT + p] = fi[BACK + p]
+    elif is_read_slice(s):
+        i = fi[RRB_I]
+        fi[RRB + i] = reading & 0xFFFF
+        fi[RRB_I] = (i + 1) & 3
+        if s == 13:
+            _process_readings(fi)
+    elif s == 14:
+        _application(fi, ff, now)
+    elif s == 15:
+        _limits_and_phases(fi, ff, sine)
+    fi[NOW] = now
+    fi[TC] = (s + 1) & 15
     return True
 
 
@@ -238,31 +285,47 @@ def _kind(fw: AxisFirmware) -> int:
     return KIND_ZERO if fw._fixed_angle is None else -1
 
 
+def _before(fw: AxisFirmware, slices: tuple[int, ...]) -> int:
+    """The last tick before the next of ``slices`` runs (slice s runs at ``now + (s - tc) % 16
+    + 1``)."""
+    tc = fw.tc
+    return fw.now + min((s - tc) % 16 for s in slices)
+
+
+#: The slices of the tasks that have work while something waits for them (``schedule``).
+GET_DATA_SLICES, SEND_DATA_SLICES, GET_MODE_SLICES = (0, 8), (2, 10), (3,)
+
+
 def quiet_limit(fw: AxisFirmware) -> int:
-    """The last tick at which a quiet cycle of ``fw`` may start (its ``now`` before slice 0), or -1
-    if the present one is not quiet: frames waiting, a FEEDBACK owed, a segmented SDO transfer,
-    a stall or a Safety condition, a controlled stop running (``_kind``). Otherwise the
-    firmware's timers bound it: the next heartbeat (SendData, slices 2 and 10), the master's
-    heartbeat timeout and the demand timeout (GetMode, slice 3)."""
+    """The last tick [ticks] up to which ``fw``'s slices are quiet (its ``now`` if the next one is
+    not, -1 if none will be until something else runs: a frame to send, a stall or a Safety
+    condition, a controlled stop running, ``_kind``). Frames waiting bound it at the task that
+    reads them (GetData for SYNC, DEMAND and MOVE; GetMode for NMT, CONTROL, SDO), a FEEDBACK owed
+    at SendData, a segmented SDO transfer at GetMode; and the firmware's timers: the next
+    heartbeat (SendData), the master's heartbeat timeout and the demand timeout (GetMode)."""
     from axis_fw import batch
-    d = fw.drive
-    st = d.state
-    if (fw.mail.fast or fw.mail.slow or fw._sync_pending is not None or fw.sdo.busy or fw.tx
-            or not batch.can_batch(fw, 0) or _kind(fw) < 0):
+    if fw.tx or not batch.can_batch(fw, fw.tc) or _kind(fw) < 0:
         return -1
+    d = fw.drive
     last = _NEVER
+    if fw.mail.fast:
+        last = _before(fw, GET_DATA_SLICES)
+    if fw.mail.slow or fw.sdo.busy:
+        last = min(last, _before(fw, GET_MODE_SLICES))
+    if fw._sync_pending is not None:
+        last = min(last, _before(fw, SEND_DATA_SLICES))
     hb = fw.hb
     if hb.period_ticks():
-        last = hb.next_due - 12  # slice 10 runs at now + 11
+        last = min(last, hb.next_due - 1)
     if hb.armed and hb.timeout_ticks():
-        last = min(last, hb.last_seen + hb.timeout_ticks() - 4)  # GetMode runs at now + 4
-    if st is DriveState.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE:
-        last = min(last, fw.cyclic.last_accepted + 3 * tasks.config(fw).period_ticks - 4)
+        last = min(last, hb.last_seen + hb.timeout_ticks())
+    if d.state is DriveState.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE:
+        last = min(last, fw.cyclic.last_accepted + 3 * tasks.config(fw).period_ticks)
     return last
 
 
 def pack(fw: AxisFirmware) -> tuple[Any, Any]:
-    """The firmware's state for :func:`run_cycle` (``quiet_limit`` >= its ``now``)."""
+    """The firmware's state for :func:`run_slice` (``quiet_limit`` >= its ``now``)."""
     cfg = tasks.config(fw)
     d = fw.drive
     mot = fw.motion
@@ -281,7 +344,7 @@ def pack(fw: AxisFirmware) -> tuple[Any, Any]:
         cfg.demand_limit, cfg.soft_min, cfg.soft_max, cfg.danger_margin, cfg.rot_offset,
         cfg.following_window, cfg.following_timeout, cfg.cal_demand,
         cal.step if cal else 0, cal.cycles if cal else 0, cal._window_ref if cal else 0,
-        fw._fixed_angle or 0], dtype=np.int64)
+        fw._fixed_angle or 0, fw.tc], dtype=np.int64)
     ij = mot.ij
     c = ij.coeffs
     ff = np.array([mot.target, ij.u_prev, ij.e1, ij.e2, c.b1, c.a1, c.a2, c.a3,
@@ -291,13 +354,14 @@ def pack(fw: AxisFirmware) -> tuple[Any, Any]:
 
 
 def unpack(fw: AxisFirmware, fi: Any, ff: Any) -> None:
-    """Write back what :func:`run_cycle` changed: the firmware after the cycles run, at slice 0."""
+    """Write back what :func:`run_slice` changed: the firmware after the slices run."""
     v = fi.tolist()
     fw.now = v[NOW]
-    fw.tc = 0
+    fw.tc = tc = v[TC]
     fw.position = v[POSITION]
     fw.position16 = v[POSITION16]
     fw.rrb[:] = v[RRB:RRB + 4]
+    fw._rrb_i = v[RRB_I]
     fw.demand_request = v[REQUEST]
     fw.demand_applied = v[APPLIED]
     fw.limit_active = bool(v[LIMIT_ACTIVE])
@@ -310,7 +374,8 @@ def unpack(fw: AxisFirmware, fi: Any, ff: Any) -> None:
     b = fw.board
     if not b.watchdog_tripped:
         f = fw._smb_front
-        b.msrc[0], b.msrc[1], b.msrc[2] = f[0][7], f[1][7], f[2][7]
+        k = ((tc - 1) & 15) >> 1  # the set the last Actuation wrote
+        b.msrc[0], b.msrc[1], b.msrc[2] = f[0][k], f[1][k], f[2][k]
     b.watchdog_count = WATCHDOG_TICKS
     w = ff.tolist()
     mot = fw.motion

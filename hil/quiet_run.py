@@ -1,24 +1,24 @@
-"""Quiet cycles in one compiled call: both axes' task tables and the plant, cycle after cycle, for
-as long as nothing happens on the bus and no firmware timer runs out.
+"""Quiet slices in one compiled call: both axes' task tables and the plant, slice after slice, for
+as long as nothing reaches an axis and no firmware timer runs out.
 
-Between two bus events (a SYNC, the FEEDBACKs, the DEMANDs: a few per 10 ms period) most 16-slice
-cycles are quiet: no frame arrives, none leaves, and the tasks reduce to the control path
-(``axis_fw.quiet_cycle``). :func:`run_quiet` runs as many of them as it may in one call of
-:func:`_cycles`, which for each cycle
+Between two bus events (a SYNC, the FEEDBACKs, the DEMANDs: a few per 10 ms period) most slices
+are quiet: no frame arrives, none leaves, and the tasks reduce to the control path
+(``axis_fw.quiet_cycle``). :func:`run_quiet` runs as many as it may in one call of
+:func:`_slices`, which does what the rig's tick loop does, tick by tick:
 
-* plans the eight PWM intervals' duties of each axis from its back SMPV buffer (the one slice 0
-  swaps in; ``Rig._plan``), or the stage off;
-* integrates the plant over them with the plant's own compiled RK4 kernel (``hil.plant.fast``),
-  exactly as ``Plant.step_many`` does, and adds the intervals to the plant time one by one;
-* takes each axis's four resolver readings at the positions after intervals 0, 2, 4 and 6, with
-  the resolver's noise block and index (``Resolver.read``);
-* runs each axis's cycle (``axis_fw.quiet_cycle.run_cycle``);
-* counts hard-stop contacts at the cycle's end (``Rig._check_stops``).
+* each axis's slice (``axis_fw.quiet_cycle.run_slice``), axis 0 first; a read slice reads the
+  plant's present angle with the resolver's noise block and index (``Resolver.read``);
+* after an even slice (Actuation wrote an SMPV set), one PWM interval of the plant with the
+  plant's own compiled RK4 kernel (``hil.plant.fast``) on the duties the boards now show, and
+  the interval added to the plant time;
+* at a cycle's end, the hard-stop contacts (``Rig._check_stops``).
 
-It stops before a cycle that would need a fresh noise block, or that the bus or a firmware timer
-bounds (``quiet_limit``), and after a cycle that set Dangerflag (Safety acts on it in the next
-slice); a cycle that would fault on the following error is undone and left to the rig. The result
-is that of the batched or tick-by-tick rig, bit for bit (``tests/test_quiet_run.py``).
+It stops before a slice that needs a fresh noise block or that :func:`~axis_fw.quiet_cycle.refuses`,
+at the bus model's next wake-up that may reach an axis (``EmbeddedBus.reaches_axes``; the others
+only complete the axes' own frames and are handled after the run, in time order) or at the
+firmwares' timers (``quiet_limit``), and after a cycle that set Dangerflag (Safety acts on it in
+the next slice). The result is the tick loop's, bit for bit (``tests/test_quiet_run.py``,
+``tests/test_fast_paths.py``).
 """
 
 from __future__ import annotations
@@ -30,124 +30,169 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from axis_fw import quiet_cycle as qc
-from axis_fw.compiled import njit
+from axis_fw.compiled import njit, njit_inline
 from hil.plant.fast import INDUCTIVE_JIT, STATIC_JIT
 from hil.plant.resolver import COUNTS_PER_RAD
-from protocol.timing import SLICES_PER_CYCLE, TICK_S
+from protocol.timing import TICK_S
 
 if TYPE_CHECKING:
     from hil.rig import Rig
 
 _H_S = 2 * TICK_S  #: one PWM hold interval [s] (``rig.PLANT_STEP_TICKS``)
+#: Shorter quiet runs are left to the rig's batched cycles, which cost less than a call's packing
+#: and unpacking for a few slices [slices]
+MIN_SLICES: int = 6
+
+
+@njit_inline
+def _duties(fi: Any, smpv: Any, j0: int, j1: int, seq: Any) -> None:
+    """The duties [0..1] the board shows in PWM intervals ``j0 .. j1 - 1`` of this cycle (the SMPV
+    sets of the front buffer), or the stage off (``fast.OFF``)."""
+    for j in range(j0, j1):
+        o = 3 * (j - j0)
+        if fi[qc.OUTPUTS]:
+            for p in range(3):
+                seq[o + p] = smpv[fi[qc.FRONT + p], j] / 256.0
+        else:
+            seq[o] = -1.0
+            seq[o + 1] = 0.0
+            seq[o + 2] = 0.0
+
+
+@njit_inline
+def _reading(x_rad: float, noise: Any, ni: Any, amp: Any, a: int) -> int:
+    """``Resolver.read`` of axis ``a`` at ``x_rad`` [counts], with its noise block and index."""
+    reading = int(math.floor(x_rad * COUNTS_PER_RAD + 0.5))
+    if amp[a]:
+        reading += noise[ni[a]]
+        ni[a] += 1
+    return reading
+
+
+@njit_inline
+def _integrate(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, foff: float,
+               pos: Any, t: Any) -> None:
+    """``n`` PWM intervals of the plant (``Plant.step_many``), each added to the plant time."""
+    if inductive:
+        INDUCTIVE_JIT(x, k, seq1, seq2, n, _H_S, foff, pos)
+    else:
+        STATIC_JIT(x, k, seq1, seq2, n, _H_S, foff, pos)
+    for _ in range(n):
+        t[0] += _H_S
 
 
 @njit
-def _cycles(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi0: Any, ff0: Any,
+def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi0: Any, ff0: Any,
             fi1: Any, ff1: Any, noise0: Any, noise1: Any, ni: Any, amp: Any, smpv: Any, sine: Any,
             stops: Any, hits: Any) -> int:
-    """Up to ``n_max`` quiet cycles; returns how many ran. ``t`` = [plant time s], ``ni`` = each
-    resolver's next noise index, ``amp`` = each resolver's noise amplitude (0: none), ``stops`` =
-    (A1 low, A1 high, q2 low, q2 high) [rad], ``hits`` = [contacts, in a stop now]."""
+    """Up to ``n_max`` quiet slices of both axes (in step); returns how many ran. ``t`` = [plant
+    time s], ``ni`` = each resolver's next noise index, ``amp`` = each resolver's noise amplitude
+    (0: none), ``stops`` = (A1 low, A1 high, q2 low, q2 high) [rad], ``hits`` = [contacts, in a
+    stop now].
+
+    At the first even slice of a cycle in the run, the plant integrates every PWM interval of the
+    cycle that ends in the run at once (their duties are the front buffer's, fixed until the next
+    slice 0), recording the angles after each, from which the read slices read."""
     seq1 = np.empty(24)
     seq2 = np.empty(24)
     pos = np.empty(16)
-    readings = np.empty(4, dtype=np.int64)
-    fis = (fi0, fi1)
-    ffs = (ff0, ff1)
-    noises = (noise0, noise1)
-    seqs = (seq1, seq2)
+    x_saved = x.copy()  # the plant before the last integration
+    t_saved = t[0]
+    j_first = 0  # the first interval in ``pos``
+    j_next = 0  # the next interval to integrate
     done = 0
     while done < n_max:
-        if (amp[0] and ni[0] + 4 > len(noise0)) or (amp[1] and ni[1] + 4 > len(noise1)):
-            break  # the resolver draws a fresh block: in Python, in the tick loop's order
-        saved = (x.copy(), fi0.copy(), ff0.copy(), fi1.copy(), ff1.copy())
-        for a in range(2):
-            fi = fis[a]
-            seq = seqs[a]
-            for j in range(8):
-                if fi[qc.OUTPUTS]:
-                    for p in range(3):
-                        seq[3 * j + p] = smpv[fi[qc.BACK + p], j] / 256.0
-                else:
-                    seq[3 * j] = -1.0
-                    seq[3 * j + 1] = 0.0
-                    seq[3 * j + 2] = 0.0
-        if inductive:
-            INDUCTIVE_JIT(x, k, seq1, seq2, 8, _H_S, foff, pos)
-        else:
-            STATIC_JIT(x, k, seq1, seq2, 8, _H_S, foff, pos)
-        ok = True
-        for a in range(2):
-            i = ni[a]
-            for r in range(4):
-                c = math.floor(pos[4 * r + a] * COUNTS_PER_RAD + 0.5)
-                n = int(c)
-                if amp[a]:
-                    n += noises[a][i]
-                    i += 1
-                readings[r] = n & 0xFFFF
-            if not qc.run_cycle(fis[a], ffs[a], readings, sine):
-                ok = False
-        if not ok:  # a following-error fault: undo the cycle, the rig runs it
-            x[:] = saved[0]
-            fi0[:] = saved[1]
-            ff0[:] = saved[2]
-            fi1[:] = saved[3]
-            ff1[:] = saved[4]
+        s = fi0[qc.TC]
+        read = qc.is_read_slice(s)
+        if (read and ((amp[0] and ni[0] >= len(noise0)) or (amp[1] and ni[1] >= len(noise1)))
+                or qc.refuses(fi0, ff0, s) or qc.refuses(fi1, ff1, s)):
+            # a fresh noise block (drawn in Python, in the tick loop's order) or a slice the rig
+            # runs itself: the plant goes back to the end of the intervals of the slices run
+            j_end = (s + 1) // 2
+            if s and j_next > j_end:
+                x[:] = x_saved
+                t[0] = t_saved
+                _integrate(inductive, x, k, seq1, seq2, j_end - j_first, foff, pos, t)
             break
-        for a in range(2):
-            if amp[a]:
-                ni[a] += 4
-        for _ in range(8):
-            t[0] += _H_S
-        a1 = x[0]
-        a2 = x[1]
-        inside = a1 < stops[0] or a1 > stops[1] or a2 - a1 < stops[2] or a2 - a1 > stops[3]
-        if inside and not hits[1]:
-            hits[0] += 1
-        hits[1] = 1 if inside else 0
+        r0 = 0
+        r1 = 0
+        if read:  # the angle after the interval before (integrated at the slice before)
+            if done == 0:
+                a0 = x[0]
+                a1 = x[1]
+            else:
+                i = 2 * ((s - 1) // 2 - j_first)
+                a0 = pos[i]
+                a1 = pos[i + 1]
+            r0 = _reading(a0, noise0, ni, amp, 0)
+            r1 = _reading(a1, noise1, ni, amp, 1)
+        qc.run_slice(fi0, ff0, r0, sine)  # the tick loop: axis 0's slice, then axis 1's
+        qc.run_slice(fi1, ff1, r1, sine)
+        if not s & 1 and (done == 0 or s == 0 or s // 2 >= j_next):
+            # Actuation wrote set s / 2: the intervals of this cycle from here to the run's end
+            j0 = s >> 1
+            j1 = min(8, j0 + (n_max - done + 1) // 2)
+            _duties(fi0, smpv, j0, j1, seq1)
+            _duties(fi1, smpv, j0, j1, seq2)
+            x_saved[:] = x
+            t_saved = t[0]
+            _integrate(inductive, x, k, seq1, seq2, j1 - j0, foff, pos, t)
+            j_first = j0
+            j_next = j1
         done += 1
-        if fi0[qc.DANGER] or fi1[qc.DANGER]:
-            break  # Safety faults in the next slice
+        if s == 15:  # the cycle's end: hard stops (Rig._check_stops), Dangerflag
+            a1 = x[0]
+            a2 = x[1]
+            inside = a1 < stops[0] or a1 > stops[1] or a2 - a1 < stops[2] or a2 - a1 > stops[3]
+            if inside and not hits[1]:
+                hits[0] += 1
+            hits[1] = 1 if inside else 0
+            if fi0[qc.DANGER] or fi1[qc.DANGER]:
+                break  # Safety faults in the next slice
     return done
 
 
 def run_quiet(rig: Rig, tick: int) -> int:
-    """Run the quiet whole cycles from ``rig.now`` (at a cycle's start) towards ``tick``, before
-    the bus model's next wake-up; returns the cycles run (0: none was quiet)."""
+    """Run the quiet slices from ``rig.now`` towards ``tick``, up to the bus model's next wake-up
+    that may reach an axis; returns the slices run (0: fewer than :data:`MIN_SLICES` were quiet,
+    and none ran)."""
     now = rig.now
-    fws = rig.firmwares
-    model = rig._bus_model
-    wake = rig.wake_tick if model is None or model.reaches_axes() else sys.maxsize
-    last = min(tick - SLICES_PER_CYCLE, wake - 1 - SLICES_PER_CYCLE,
-               qc.quiet_limit(fws[0]), qc.quiet_limit(fws[1]))
-    if last < now:
+    fw0, fw1 = rig.firmwares
+    if fw0.now != now or fw1.now != now or fw0.tc != fw1.tc or rig._pending:
         return 0
-    n_max = (last - now) // SLICES_PER_CYCLE + 1
+    last = qc.quiet_limit(fw0)
+    if last >= 0:
+        model = rig._bus_model
+        wake = rig.wake_tick if model is None or model.reaches_axes() else sys.maxsize
+        last = min(last, tick, wake - 1)
+        if last - now >= MIN_SLICES:
+            last = min(last, qc.quiet_limit(fw1))
+    if last - now < MIN_SLICES:
+        return 0
     plant = rig.plant
     st = plant.state
     res = plant.resolvers
-    fi0, ff0 = qc.pack(fws[0])
-    fi1, ff1 = qc.pack(fws[1])
+    fi0, ff0 = qc.pack(fw0)
+    fi1, ff1 = qc.pack(fw1)
     ni = np.array([res[0]._i, res[1]._i], dtype=np.int64)
     amp = np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64)
     t = np.array([st.t_s])
     hits = np.array([rig.hard_stop_contacts, rig._in_stop], dtype=np.int64)
-    done = _cycles(n_max, plant.inductance, st.x, plant._k_arr,
+    done = _slices(last - now, plant.inductance, st.x, plant._k_arr,
                    plant._foff(_H_S) if plant.inductance else 0.0, t,
                    fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, ni, amp,
                    qc.SMPV_ARRAY, qc.SINE_ARRAY, np.array(rig._stops), hits)
     if done == 0:
         return 0
-    qc.unpack(fws[0], fi0, ff0)
-    qc.unpack(fws[1], fi1, ff1)
+    qc.unpack(fw0, fi0, ff0)
+    qc.unpack(fw1, fi1, ff1)
     res[0]._i, res[1]._i = (int(v) for v in ni)
     st.t_s = float(t[0])
     rig.hard_stop_contacts = int(hits[0])
     rig._in_stop = bool(hits[1])
-    rig.now = now + done * SLICES_PER_CYCLE
-    rig.slices_batched += done * SLICES_PER_CYCLE
-    rig.quiet_cycles += done
+    rig.now = now + done
+    rig.slices_batched += done
+    rig.quiet_slices += done
     if rig.wake_tick <= rig.now:  # the axes' frames completed meanwhile, in their time order
         rig._on_wake(rig.now)
     return done

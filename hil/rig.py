@@ -105,7 +105,7 @@ class Rig:
         #: after each interval, the cycle's first interval in the batch)
         self._batch: tuple[int, list[tuple[float, float]], int] | None = None
         self.slices_batched = 0  #: slices run in batches (:meth:`_cycle_batched`), per axis
-        self.quiet_cycles = 0  #: cycles run compiled (:mod:`hil.quiet_run`; in slices_batched too)
+        self.quiet_slices = 0  #: slices run compiled (:mod:`hil.quiet_run`; in slices_batched too)
         self._plans: dict[tuple[tuple[int, ...], ...], list[tuple[float, float, float]]] = {}
         self._last_plan: dict[int, tuple[Any, ...]] = {}
         self.firmwares: list[AxisFirmware] = []
@@ -136,7 +136,7 @@ class Rig:
         #: drain the buses at the start of :meth:`advance_to` and every cycle (off when a real-time
         #: loop reads them itself, as frames arrive: :mod:`hil.rig_server`)
         self.drain_while_advancing = True
-        #: run quiet cycles compiled (:mod:`hil.quiet_run`): with a bus model (which delivers every
+        #: run quiet slices compiled (:mod:`hil.quiet_run`): with a bus model (which delivers every
         #: frame at a wake-up), at full fidelity and with the plant's compiled kernel
         self._quiet = (batched and bus_model is not None and self.fidelity == "full"
                        and self.plant.jit)
@@ -184,7 +184,7 @@ class Rig:
                              s0 + self.wake_tick - 1 - self.now)
                 if model is not None and not model.batch_safe():
                     s1 = s0
-                elif s1 == SLICES_PER_CYCLE and s0 == 0 and self._quiet and run_quiet(self, tick):
+                elif self._quiet and run_quiet(self, tick):
                     continue
                 if (s1 - s0 > 1 and batch.can_batch(fws[0], s0) and batch.can_batch(fws[1], s0)):
                     self._cycle_batched(s0, s1)

@@ -1,9 +1,12 @@
 """Typed CANopen frames: frozen dataclasses in, ``(can_id, bytes)`` out and back, through the DBC.
 
-``encode(frame) -> (can_id, data)`` checks every value against the DBC (cantools ``strict=True``, plus
-the closed value sets below) and raises :class:`EncodeError` naming signal, message, bound and value.
-``decode(can_id, data)`` returns a dataclass or raises :class:`DecodeError`. cantools types never
-leave this module; the DBC (``icddr.dbc``, generated from ``protocol.dictionary``) is loaded once.
+``encode(frame) -> (can_id, data)`` checks every value against the DBC (as cantools ``strict=True``
+does, plus the closed value sets below) and raises :class:`EncodeError` naming signal, message,
+bound and value. ``decode(can_id, data)`` returns a dataclass or raises :class:`DecodeError`.
+cantools types never leave this module; the DBC (``icddr.dbc``, generated from
+``protocol.dictionary``) is loaded once, through cantools, and each message's layout is compiled
+to a ``struct`` format from it (every signal is a whole little-endian integer), which packs and
+unpacks the payloads; ``tests/test_protocol.py`` checks it against cantools' own codec.
 
 Length rules (CiA 301): a frame shorter than its mapping or its service needs is malformed; a
 longer one is accepted and the extra bytes are ignored. A SYNC has either no data byte (no counter)
@@ -19,6 +22,7 @@ layout. The master's heartbeat (node 127) is the DBC's ``MASTER_HEARTBEAT``.
 from __future__ import annotations
 
 import dataclasses
+import struct
 from dataclasses import dataclass
 from importlib import resources
 from typing import Any, Union
@@ -192,6 +196,11 @@ class _Codec:
     ranges: tuple[tuple[int, float, float], ...]
     #: (signal position, allowed values) for the closed value sets
     closed: tuple[tuple[int, frozenset[int]], ...]
+    #: the payload's layout compiled from the DBC's (:func:`_layout_struct`), signals in order
+    packer: struct.Struct
+    #: (signal position, minimum, maximum, values named in the DBC) for every signal: cantools'
+    #: strict check (a value the DBC names is in range)
+    bounds: tuple[tuple[int, int, int, frozenset[int]], ...]
 
 
 def _message(prefix: str, node: int) -> Any:
@@ -223,8 +232,50 @@ def _make_codec(cls: type, node: int, prefix: str) -> _Codec:
     can_id = int(msg.frame_id) if cls in _BROADCAST else _base(prefix) + node
     name = prefix if cls in _BROADCAST else (
         "MASTER_HEARTBEAT" if msg.name == "MASTER_HEARTBEAT" else f"{prefix}_{node}")
+    bounds = []
+    for k, sig_name in enumerate(signals):
+        sig = msg.get_signal_by_name(sig_name)
+        lo, hi = _natural(sig)
+        bounds.append((k, int(sig.minimum) if sig.minimum is not None else lo,
+                       int(sig.maximum) if sig.maximum is not None else hi,
+                       frozenset(int(v) for v in (sig.choices or ()))))
     return _Codec(cls, node, can_id, name, msg, int(msg.length), tuple(f for f, _ in pairs), signals,
-                  tuple(ranges), tuple(closed))
+                  tuple(ranges), tuple(closed),
+                  _SDO_PAYLOAD if cls is SdoFrame else _layout_struct(msg, signals), tuple(bounds))
+
+
+def _natural(sig: Any) -> tuple[int, int]:
+    """The range a signal's bits hold."""
+    if sig.is_signed:
+        return -(1 << (sig.length - 1)), (1 << (sig.length - 1)) - 1
+    return 0, (1 << sig.length) - 1
+
+
+_SDO_PAYLOAD = struct.Struct("8s")  #: SDO frames travel as raw bytes (their services parse them)
+_STRUCT_CODES = {(8, False): "B", (8, True): "b", (16, False): "H", (16, True): "h",
+                 (32, False): "I", (32, True): "i"}
+
+
+def _layout_struct(msg: Any, signals: tuple[str, ...]) -> struct.Struct:
+    """The DBC message's payload as a ``struct`` format, the signals in ``signals`` order: the
+    protocol's messages are made of whole little-endian integers of 8, 16 or 32 bits, unscaled,
+    one after the other from bit 0 (``tests/test_protocol.py`` checks the result against cantools'
+    own encoding and decoding). A DBC that breaks the rule is refused at import."""
+    sigs = [msg.get_signal_by_name(n) for n in signals]
+    bit = 0
+    codes = []
+    for sig in sigs:
+        code = _STRUCT_CODES.get((sig.length, bool(sig.is_signed)))
+        if (code is None or sig.start != bit or sig.byte_order != "little_endian"
+                or sig.scale != 1 or sig.offset != 0):
+            raise ValueError(f'DBC message "{msg.name}": signal "{sig.name}" is not a whole '
+                             "little-endian integer of 8, 16 or 32 bits following the one before")
+        codes.append(code)
+        bit += sig.length
+    if len(msg.signals) != len(sigs) or bit > 8 * int(msg.length):
+        raise ValueError(f'DBC message "{msg.name}": signals {[s.name for s in msg.signals]} are '
+                         f"not the frame's {list(signals)}")
+    return struct.Struct("<" + "".join(codes) + "x" * (int(msg.length) - bit // 8))
 
 
 #: Function-code base -> (frame class, DBC prefix) for per-node frames.
@@ -287,13 +338,17 @@ def encode(frame: Frame) -> tuple[int, bytes]:
             raise EncodeError(f'Expected signal "{codec.signals[k]}" value one of '
                               f'{", ".join(map(str, sorted(allowed)))} in message "{codec.name}", '
                               f"but got {values[k]}.")
-    try:
-        data = codec.message.encode(dict(zip(codec.signals, map(int, values))), scaling=False,
-                                    strict=True)
-    except Exception as exc:  # cantools.database.errors.EncodeError and friends
-        # name the frame's own message (FEEDBACK_7), not the layout it borrows (FEEDBACK_1)
-        raise EncodeError(str(exc).replace(f'"{codec.message.name}"', f'"{codec.name}"')) from exc
-    return codec.can_id, bytes(data)
+    for k, lo, hi, named in codec.bounds:  # cantools' strict check, naming the frame's message
+        v = values[k]
+        if v in named:
+            continue
+        if v < lo:
+            raise EncodeError(f'Expected signal "{codec.signals[k]}" value greater than or equal to '
+                              f'{lo} in message "{codec.name}", but got {v}.')
+        if v > hi:
+            raise EncodeError(f'Expected signal "{codec.signals[k]}" value smaller than or equal to '
+                              f'{hi} in message "{codec.name}", but got {v}.')
+    return codec.can_id, codec.packer.pack(*values)
 
 
 # ----------------------------------------------------------------------------- decode
@@ -327,8 +382,7 @@ def decode(can_id: int, data: bytes | bytearray | memoryview) -> Frame:
     payload = bytes(data[:codec.length])
     if codec.cls is SdoFrame:
         return SdoFrame(codec.node, codec.message.name.startswith(_SDO_RX), payload)
-    raw = codec.message.decode(payload, decode_choices=False, scaling=False)
-    values = [raw[s] for s in codec.signals]
+    values = codec.packer.unpack(payload)
     for k, lo, hi in codec.ranges:
         if not lo <= values[k] <= hi:
             raise DecodeError(f'id 0x{can_id:03X}: signal "{codec.signals[k]}" of message "{codec.name}" '

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from protocol import dictionary, sdo
@@ -169,3 +169,21 @@ def test_encode_errors_name_signal_bound_and_value(frame: m.Frame, pattern: str)
     """Strict encoding: the message names signal, bound, message and value."""
     with pytest.raises(EncodeError, match=pattern):
         m.encode(frame)
+
+
+# ----------------------------------------------------------------------------- layout vs cantools
+@settings(max_examples=60, deadline=None)
+@given(st.data())
+def test_compiled_layouts_are_cantools_codec(data: st.DataObject) -> None:
+    """Every DBC message's compiled ``struct`` layout packs and unpacks as cantools' own codec
+    does (the independent reference), over the whole range of every signal."""
+    for msg in m._DB.messages:
+        if msg.name.startswith("SDO"):
+            continue
+        names = tuple(s.name for s in sorted(msg.signals, key=lambda s: s.start))
+        packer = m._layout_struct(msg, names)
+        values = {s.name: data.draw(st.integers(*m._natural(s))) for s in msg.signals}
+        wire = packer.pack(*(values[n] for n in names))
+        assert wire == bytes(msg.encode(values, scaling=False, strict=False)), msg.name
+        back = msg.decode(wire, scaling=False, decode_choices=False)
+        assert dict(zip(names, packer.unpack(wire))) == back, msg.name

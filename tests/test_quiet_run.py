@@ -1,4 +1,4 @@
-"""The compiled quiet cycles (``axis_fw.quiet_cycle``, ``hil.quiet_run``) against the task table.
+"""The compiled quiet slices (``axis_fw.quiet_cycle``, ``hil.quiet_run``) against the task table.
 
 * One axis, one cycle, in every kind of state the compiled cycle models (profile position on a
   cycloid and at its end, cyclic voltage, disabled, commissioning on a ramp and at a window's
@@ -48,6 +48,16 @@ def _firmware(setup: Setup, readings: list[int]) -> AxisFirmware:
     it = iter(readings)
     fw.board.rdc = lambda: next(it)
     return fw
+
+
+def _run_cycle(fi: np.ndarray, ff: np.ndarray, readings: list[int]) -> bool:
+    """The 16 slices of a cycle, compiled, with the four readings; False where one refuses."""
+    it = iter(readings)
+    for _ in range(16):
+        reading = next(it) if qc.is_read_slice(int(fi[qc.TC])) else 0
+        if not qc.run_slice(fi, ff, reading, qc.SINE_ARRAY):
+            return False
+    return True
 
 
 def _state(fw: AxisFirmware) -> tuple[object, ...]:
@@ -132,7 +142,7 @@ def test_compiled_cycle_is_the_task_table(name: str) -> None:
         before = _state(ref)
         ref.step(16)
         fi, ff = qc.pack(fw)
-        assert qc.run_cycle(fi, ff, np.array(readings, dtype=np.int64), qc.SINE_ARRAY)
+        assert _run_cycle(fi, ff, readings)
         qc.unpack(fw, fi, ff)
         assert _state(fw) == _state(ref)
         assert _state(ref) != before
@@ -149,13 +159,14 @@ def test_a_cycle_that_faults_on_the_following_error_is_refused() -> None:
     assert ref.fault is FaultCode.FOLLOWING_ERROR
     fw = _firmware(setup, readings)
     fi, ff = qc.pack(fw)
-    assert not qc.run_cycle(fi, ff, np.array(readings, dtype=np.int64), qc.SINE_ARRAY)
+    assert not _run_cycle(fi, ff, readings)
 
 
-def test_states_the_compiled_cycle_does_not_model_are_not_quiet() -> None:
+def test_states_the_compiled_slices_do_not_model_are_not_quiet() -> None:
+    fw = _firmware(lambda fw: None, [])
+    fw.tx.append((0x181, b"\x00"))  # a frame to send: the tick loop sends it
+    assert qc.quiet_limit(fw) == -1
     cases: list[Setup] = [
-        lambda fw: fw.mail.fast.append((fw.now, 0x080, b"\x01")),
-        lambda fw: setattr(fw, "_sync_pending", (1, 0)),
         lambda fw: setattr(fw, "dangerflag", True),
         lambda fw: setattr(fw.drive, "state", DriveState.QUICK_STOP_ACTIVE),
         lambda fw: fw.inject_stall(3),
@@ -164,17 +175,45 @@ def test_states_the_compiled_cycle_does_not_model_are_not_quiet() -> None:
         assert qc.quiet_limit(_firmware(setup, [])) == -1
 
 
-def test_timers_bound_the_quiet_cycles() -> None:
-    """The next heartbeat (SendData, slice 10 at now + 11) and the demand timeout (GetMode,
-    slice 3 at now + 4, three periods of 0x1006 after the last DEMAND)."""
+def test_frames_waiting_bound_the_quiet_slices_at_their_task() -> None:
+    """A SYNC waits for GetData (slices 0 and 8), an NMT command for GetMode (slice 3), a FEEDBACK
+    owed for SendData (slices 2 and 10): the quiet slices end before that task's slice."""
+    cases: list[tuple[Setup, tuple[int, ...]]] = [
+        (lambda fw: fw.mail.fast.append((fw.now, 0x080, b"\x01")), (0, 8)),
+        (lambda fw: fw.mail.slow.append((fw.now, 0x000, b"\x01\x00")), (3,)),
+        (lambda fw: setattr(fw, "_sync_pending", (1, 0)), (2, 10)),
+    ]
+    for setup, slices in cases:
+        for tc in range(16):
+            fw = _firmware(setup, [])
+            fw.tc = tc
+            last = qc.quiet_limit(fw)
+            ran = [(tc + i) % 16 for i in range(last - fw.now)]  # the slices up to ``last``
+            assert not set(ran) & set(slices)
+            assert (tc + last - fw.now) % 16 in slices  # the next slice is the task's
+
+
+def _first_tick(fw: AxisFirmware, happened: Callable[[AxisFirmware], bool]) -> int:
+    while not happened(fw):
+        fw.tick()
+    return fw.now
+
+
+def test_timers_bound_the_quiet_slices() -> None:
+    """The next heartbeat (SendData) and the demand timeout (GetMode, three periods of 0x1006
+    after the last DEMAND): the task table run tick by tick sends the heartbeat / faults after the
+    last quiet tick, and less than a cycle after it."""
     def beat(fw: AxisFirmware) -> None:
         fw.store.set(Ix.PRODUCER_HEARTBEAT, 0, 100)
         fw.hb.next_due = fw.now + 100
-    fw = _firmware(beat, [])
-    assert qc.quiet_limit(fw) == fw.now + 100 - 12
-    fw = _firmware(_cyclic(100), [])
-    period = int(fw.store.get(Ix.CYCLE_PERIOD)) * 24_000 // 1_000_000
-    assert qc.quiet_limit(fw) == fw.now + 3 * period - 4
+    for setup, happened in ((beat, lambda fw: bool(fw.tx)),
+                            (_cyclic(100), lambda fw: fw.fault is FaultCode.DEMAND_TIMEOUT)):
+        fw = _firmware(setup, [])
+        fw.board.rdc = lambda: 30000
+        last = qc.quiet_limit(fw)
+        assert last > fw.now
+        tick = _first_tick(fw, happened)
+        assert last < tick <= last + 16
 
 
 def test_smpv_codes_cover_the_buffers() -> None:
@@ -210,5 +249,5 @@ def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
     a, rig_a = _session(tmp_path, False, monkeypatch)
     b, rig_b = _session(tmp_path, True, monkeypatch)
     assert len(a) > 10_000 and a == b
-    assert rig_a.quiet_cycles == 0
-    assert rig_b.quiet_cycles * 16 > 0.6 * rig_b.now
+    assert rig_a.quiet_slices == 0
+    assert rig_b.quiet_slices > 0.6 * rig_b.now

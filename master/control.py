@@ -15,11 +15,26 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 from scipy import linalg
 
 from master.models import Theta, coriolis_ratio, four_point_velocity, inverse_pd, inverse_vd
+
+Pair = tuple[float, float]  #: one value per joint (joint 1, joint 2)
+
+
+def _pair(x: Sequence[float] | np.ndarray) -> Pair:
+    return float(x[0]), float(x[1])
+
+
+def _plus(a: Pair, b: Pair) -> Pair:
+    return a[0] + b[0], a[1] + b[1]
+
+
+def _minus(a: Pair, b: Pair) -> Pair:
+    return a[0] - b[0], a[1] - b[1]
 
 
 def fdc_vd_gains(pole: float) -> tuple[float, float]:
@@ -95,24 +110,27 @@ class FdcPd:
         self.theta = theta
         self.dt = dt
         self.gains = pd_gains(pole, n_gains)
+        self.gains_list: list[float] = self.gains.tolist()
         self.make_up_held = make_up_held
         self.make_up_periods = make_up_periods
         self.reset()
 
     def reset(self, A0: np.ndarray | None = None) -> None:
-        a = np.zeros(2) if A0 is None else np.asarray(A0, dtype=float)
-        self.A_hist: deque[np.ndarray] = deque([a.copy() for _ in range(4)], maxlen=4)  # k..k-3
-        self.E_hist: deque[np.ndarray] = deque([np.zeros(2) for _ in range(len(self.gains))],
-                                               maxlen=len(self.gains))
-        self._a_star: np.ndarray | None = None
+        """Start over at rest at ``A0`` [rad] (default 0, 0). The law keeps its state per joint
+        as pairs of floats (joint 1, joint 2): a sample's maths on them is that of 2-arrays, bit
+        for bit, without an array per scalar."""
+        a = (0.0, 0.0) if A0 is None else _pair(A0)
+        self.A_hist: deque[Pair] = deque([a] * 4, maxlen=4)  # k..k-3 [rad]
+        self.E_hist: deque[Pair] = deque([(0.0, 0.0)] * len(self.gains), maxlen=len(self.gains))
+        self._a_star: Pair | None = None
         self._step = 0  #: the sample of the next demand
         #: per recent sample p: the demand sent for it, the demand the arm got as far as the axes
         #: have told, and per joint whether they have told; p = -1 is the zero demand before
-        self._sent: dict[int, np.ndarray] = {-1: np.zeros(2)}
-        self._applied: dict[int, np.ndarray] = {-1: np.zeros(2)}
-        self._told: dict[int, np.ndarray] = {-1: np.ones(2, dtype=bool)}
+        self._sent: dict[int, Pair] = {-1: (0.0, 0.0)}
+        self._applied: dict[int, Pair] = {-1: (0.0, 0.0)}
+        self._told: dict[int, tuple[bool, bool]] = {-1: (True, True)}
         #: per coming sample: (make-up demand [counts], deviation of the arm from the law's view [rad])
-        self._plan: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._plan: dict[int, tuple[Pair, Pair]] = {}
         self.made_up = 0  #: held demands made up (joint-periods)
 
     def predicted(self) -> np.ndarray | None:
@@ -123,65 +141,77 @@ class FdcPd:
         if self._a_star is None:
             return None
         plan = self._plan.get(self._step)
-        return self._a_star + plan[1] if plan is not None else self._a_star.copy()
+        return np.array(_plus(self._a_star, plan[1]) if plan is not None else self._a_star)
 
-    def demand(self, A: np.ndarray, Ad: np.ndarray, Ad_next: np.ndarray,
-               held: np.ndarray | None = None, told: np.ndarray | None = None) -> np.ndarray:
-        """U(k) from the measured A(k), desired A_d(k) and A_d(k+1).
+    def demand(self, A: Sequence[float] | np.ndarray, Ad: Sequence[float] | np.ndarray,
+               Ad_next: Sequence[float] | np.ndarray, held: Sequence[Sequence[bool]] | None = None,
+               told: Sequence[bool] | None = None) -> np.ndarray:
+        """U(k) [counts] from the measured A(k), desired A_d(k) and A_d(k+1) [rad].
 
         ``held`` [2, 2]: the FEEDBACK of A(k) says the axis of joint j held the demand before
         instead of U(k-1) (``held[0, j]``) or instead of U(k-2) (``held[1, j]``); ``told`` [2]:
         which joints' A(k) came in a FEEDBACK (a stand-in tells nothing; default both). None:
         nothing is known held."""
-        A = np.asarray(A, dtype=float)
+        a = _pair(A)
         n = self._step
         if held is not None and self.make_up_held:
-            self._book(n, np.asarray(held, dtype=bool),
-                       np.ones(2, dtype=bool) if told is None else np.asarray(told, dtype=bool), A)
+            self._book(n, held, (True, True) if told is None else (bool(told[0]), bool(told[1])), a)
         plan = self._plan.pop(n, None)
         if plan is not None:
-            A = A - plan[1]  # where the arm would be had every demand arrived
-        self.A_hist.appendleft(A)
-        self.E_hist.appendleft(np.asarray(Ad, dtype=float) - A)  # E(k), E(k-1), ...
-        a_star = np.asarray(Ad_next, dtype=float).copy()
-        for k, e in zip(self.gains, self.E_hist):
-            a_star = a_star + k * e  # Eq 5-2
-        self._a_star = a_star
+            a = _minus(a, plan[1])  # where the arm would be had every demand arrived
+        self.A_hist.appendleft(a)
+        self.E_hist.appendleft(_minus(_pair(Ad), a))  # E(k), E(k-1), ...
+        self._a_star = a_star = self._model_target(_pair(Ad_next))
         h = self.A_hist
-        u = np.asarray(inverse_pd(self.theta, a_star, h[0], h[1], h[2], h[3], self.dt))
+        u = inverse_pd(self.theta, a_star, h[0], h[1], h[2], h[3], self.dt)
         if plan is not None:
-            u = u + plan[0]
-        self._sent[n] = u
-        self._applied[n] = u.copy()
-        self._told[n] = np.zeros(2, dtype=bool)
+            u = _plus(u, plan[0])
+        self._sent[n] = self._applied[n] = u
+        self._told[n] = (False, False)
         for book in (self._sent, self._applied, self._told):
             book.pop(n - 3, None)
         self._step = n + 1
-        return u
+        return np.array(u)
 
-    def _book(self, n: int, held: np.ndarray, told: np.ndarray, A: np.ndarray) -> None:
+    def _model_target(self, ad_next: Pair) -> Pair:
+        """Eq 5-2: A*(k+1) = A_d(k+1) + K0 E(k) + K1 E(k-1) + ... [rad], summed in that order."""
+        s1, s2 = ad_next
+        for k, e in zip(self.gains_list, self.E_hist):
+            s1 = s1 + k * e[0]
+            s2 = s2 + k * e[1]
+        return s1, s2
+
+    def _book(self, n: int, held: Sequence[Sequence[bool]], told: tuple[bool, bool], A: Pair
+              ) -> None:
         """What the FEEDBACKs of sample n tell of the demands for samples n-2 and n-1; plan the
         make-up of each one newly found held."""
         for back, row in ((2, held[1]), (1, held[0])):  # n-2 first: it is what a held n-1 held
             p = n - back
             if p not in self._sent or p - 1 not in self._applied:
                 continue
-            new = told & ~self._told[p]
-            self._told[p] = self._told[p] | told
-            got = np.where(new & row, self._applied[p - 1], self._applied[p])
-            deficit = self._applied[p] - got
-            self._applied[p] = got
-            if not deficit.any():
+            was = self._told[p]
+            self._told[p] = (was[0] or told[0], was[1] or told[1])
+            before, applied = self._applied[p - 1], self._applied[p]
+            got = tuple(before[j] if told[j] and not was[j] and row[j] else applied[j]
+                        for j in range(2))
+            deficit = (applied[0] - got[0], applied[1] - got[1])
+            self._applied[p] = got  # type: ignore[assignment]
+            if deficit == (0.0, 0.0):
                 continue
-            self.made_up += int(np.count_nonzero(deficit))
-            th = self.theta
-            c = math.cos(A[1] - A[0])
-            H = np.array([[th.t1, th.t2 * c], [th.t2 * c, th.t3]])
-            for i, (du, dx) in enumerate(held_demand_make_up(H, np.array([th.t4, th.t5]), self.dt,
-                                                             deficit, back,
-                                                             self.make_up_periods)):
-                u0, x0 = self._plan.get(n + i, (np.zeros(2), np.zeros(2)))
-                self._plan[n + i] = (u0 + du, x0 + dx)
+            self.made_up += (deficit[0] != 0.0) + (deficit[1] != 0.0)
+            self._plan_make_up(n, back, deficit, A)
+
+    def _plan_make_up(self, n: int, back: int, deficit: Pair, A: Pair) -> None:
+        """Add the make-up of ``deficit`` [counts], learnt ``back`` periods late, to the plan of
+        the coming samples (:func:`held_demand_make_up`, H at the measured A [rad])."""
+        th = self.theta
+        c = math.cos(A[1] - A[0])
+        H = np.array([[th.t1, th.t2 * c], [th.t2 * c, th.t3]])
+        for i, (du, dx) in enumerate(held_demand_make_up(H, np.array([th.t4, th.t5]), self.dt,
+                                                         np.array(deficit), back,
+                                                         self.make_up_periods)):
+            u0, x0 = self._plan.get(n + i, ((0.0, 0.0), (0.0, 0.0)))
+            self._plan[n + i] = (_plus(u0, _pair(du)), _plus(x0, _pair(dx)))
 
 
 def held_demand_make_up(H: np.ndarray, friction: np.ndarray, dt: float, deficit: np.ndarray,

@@ -59,6 +59,17 @@ class ExperimentConfig:
     ij_coefficients: tuple[tuple[float, float, float, float], ...] | None = None
 
 
+def _desired(starts: np.ndarray, deltas: list[float], duration_s: float, dt: float, n: int
+             ) -> tuple[list[tuple[float, float]], list[tuple[float, float]]]:
+    """The cycloid (Eq 5-3) of each joint at samples 0..n-1 of period ``dt`` [s]: positions
+    [rad] and velocities [rad/s] per sample, as (joint 1, joint 2), computed at once."""
+    t = np.arange(n) * dt
+    joints = [cycloid(t, float(starts[j]), deltas[j], duration_s) for j in range(2)]
+    positions = list(zip(joints[0][0].tolist(), joints[1][0].tolist()))
+    velocities = list(zip(joints[0][1].tolist(), joints[1][1].tolist()))
+    return positions, velocities
+
+
 class Experiment:
     """Runs on a started :class:`Master` whose axes are 1 (shoulder) and 2 (elbow)."""
 
@@ -180,35 +191,29 @@ class Experiment:
         starts = A0.copy()
         deltas = [math.radians(d) - a for d, a in zip(mv.target_deg, A0)]
 
-        def desired(k: int) -> tuple[np.ndarray, np.ndarray]:
-            ps, vs = [], []
-            for j in range(2):
-                p, v, _ = cycloid(k * dt, float(starts[j]), deltas[j], mv.duration_s)
-                ps.append(float(p))
-                vs.append(float(v))
-            return np.array(ps), np.array(vs)
-
+        Ad_all, Wd_all = _desired(starts, deltas, mv.duration_s, dt, n + 2)
+        axes = [mst.axes[nid] for nid in self.nodes]
         for k in range(n + 1):
             counter, _ = await mst.sync()
             A = self._positions_rad()
-            if isinstance(law, FdcPd):  # a FEEDBACK lost on the bus: the model's prediction
+            told = [ax.missed_feedback == 0 for ax in axes]
+            if isinstance(law, FdcPd) and not all(told):  # a FEEDBACK lost: the model's prediction
                 guess = law.predicted()
-                for j, nid in enumerate(self.nodes):
-                    if mst.axes[nid].missed_feedback and guess is not None:
+                for j in range(2):
+                    if not told[j] and guess is not None:
                         A[j] = guess[j]
             times.append(k * dt)
             actual.append(A)
-            Ad, Wd = desired(k)
-            Ad1, Wd1 = desired(k + 1)
+            Ad, Ad1 = Ad_all[k], Ad_all[k + 1]
             if isinstance(law, FdcPd):  # with what the FEEDBACKs tell of demands held (lost)
-                told = [mst.axes[nid].missed_feedback == 0 for nid in self.nodes]
-                held = [[t and mst.axes[nid].flag(bit) for t, nid in zip(told, self.nodes)]
+                held = [[t and ax.flag(bit) for t, ax in zip(told, axes)]
                         for bit in (AxisFlag.DEMAND_HELD, AxisFlag.DEMAND_HELD_BEFORE)]
-                U = law.demand(A, Ad, Ad1, np.array(held), np.array(told))
+                U = law.demand(A, Ad, Ad1, held, told)
             else:
                 hist = [A] + hist[:3]
                 W = velocity_from_positions(hist, dt)  # type: ignore[arg-type]
-                U = law.demand(A, W, Ad, Wd, Ad1, Wd1)
+                U = law.demand(A, W, np.array(Ad), np.array(Wd_all[k]), np.array(Ad1),
+                               np.array(Wd_all[k + 1]))
             for nid, u in zip(self.nodes, U):
                 mst.send(m.Demand(nid, int(max(-32768, min(32767, round(float(u))))), counter))
             await mst.end_of_period()

@@ -17,6 +17,7 @@ master can face another drive by being given that drive's EDS.
 from __future__ import annotations
 
 import asyncio
+import functools
 import math
 import time
 from collections.abc import Awaitable, Callable, Sequence
@@ -56,6 +57,10 @@ _T = TypeVar("_T")
 #: SYNC counters run 1..SYNC_OVERFLOW (0x1019).
 SYNC_OVERFLOW = 240
 _HELD_BITS = AxisFlag.DEMAND_HELD | AxisFlag.DEMAND_HELD_BEFORE
+#: The drive state a statusword shows (``protocol.cia402.state_of``, kept per statusword: the
+#: master reads two every period and they take few values).
+drive_state_of: Callable[[int], DriveState | None] = functools.cache(state_of)
+_FAULTY = frozenset({DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE})
 
 
 def default_eds() -> str:
@@ -87,7 +92,7 @@ class RemoteAxis:
     @property
     def drive_state(self) -> DriveState | None:
         fb = self.last_feedback
-        return state_of(fb.statusword) if fb is not None else None
+        return drive_state_of(fb.statusword) if fb is not None else None
 
     def flag(self, bit: int) -> bool:
         return bool(self.last_feedback is not None and self.last_feedback.flags & bit)
@@ -142,6 +147,16 @@ class Master:
         self._sync_epoch = 0.0  #: time.time() when the last SYNC was sent [s]
         self._ts: float | None = None  #: timestamp of the frame being dispatched [s, time.time()]
         self._last_sync_wall: tuple[int, float, float] | None = None  #: (counter, grid, wall) [s]
+        #: (id, data) of the frames the master sends over and over, encoded once: its heartbeat,
+        #: and the SYNC of each counter (filled as they are first sent)
+        self._heartbeat_raw = m.encode(m.Heartbeat(MASTER_NODE_ID, int(NmtState.OPERATIONAL)))
+        self._sync_raw: dict[int, tuple[int, bytes]] = {}
+        #: per CAN id, the last payload received and its frame (:meth:`_decoded`)
+        self._last_rx: dict[int, tuple[bytes, m.Frame]] = {}
+        #: what :meth:`_dispatch` does with each kind of frame from an axis
+        self._handlers: dict[type, Callable[[RemoteAxis, Any], None]] = {
+            m.SdoFrame: self._on_sdo, m.Heartbeat: self._on_heartbeat, m.Feedback: self._on_feedback,
+            m.Status: self._on_status, m.Emcy: self._on_emcy}
 
     # ------------------------------------------------------------------ real time
     def measure_realtime(self) -> None:
@@ -186,6 +201,13 @@ class Master:
     def send(self, frame: m.Frame) -> None:
         self.send_raw(*m.encode(frame))
 
+    def _send_sync(self, counter: int) -> None:
+        """SYNC with ``counter`` (1..240), encoded once per counter."""
+        raw = self._sync_raw.get(counter)
+        if raw is None:
+            raw = self._sync_raw[counter] = m.encode(m.Sync(counter))
+        self.send_raw(*raw)
+
     def drain(self) -> None:
         """Read everything waiting on the bus and dispatch it: what the asyncio reader has
         already taken (if it runs), then what is still in the socket (the reader takes one frame
@@ -219,53 +241,75 @@ class Master:
     def on_message(self, msg: can.Message) -> None:
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return
-        try:
-            frame = m.decode(msg.arbitration_id, bytes(msg.data))
-        except DecodeError:
-            self.rx_malformed += 1
+        frame = self._decoded(msg.arbitration_id, bytes(msg.data))
+        if frame is None:
             return
         self._ts = msg.timestamp or None
         self._dispatch(frame)
 
+    def _decoded(self, can_id: int, data: bytes) -> m.Frame | None:
+        """The frame ``protocol.messages.decode`` makes of ``(can_id, data)``; None if malformed
+        (counted in :attr:`rx_malformed`). A payload equal to the last one on its id (a heartbeat,
+        a STATUS at rest) is that same frame: decoding is a function of id and bytes."""
+        last = self._last_rx.get(can_id)
+        if last is not None and last[0] == data:
+            return last[1]
+        try:
+            frame = m.decode(can_id, data)
+        except DecodeError:
+            self.rx_malformed += 1
+            return None
+        self._last_rx[can_id] = (data, frame)
+        return frame
+
     def _dispatch(self, frame: m.Frame) -> None:
         if self._on_frame is not None:
             self._on_frame(frame)
-        axis = self.axes.get(getattr(frame, "node", 0))
-        if axis is None:
+        handler = self._handlers.get(type(frame))
+        if handler is None:
             return
-        if isinstance(frame, m.SdoFrame):
-            if not frame.to_node:
-                axis.sdo.on_response(frame.data)
-        elif isinstance(frame, m.Heartbeat):
-            axis.nmt_state = frame.state
-            axis.last_heartbeat_s = self.clock.now()
-            if frame.state == NmtState.INITIALISING:
-                axis.booted = True
-        elif isinstance(frame, m.Feedback):
-            if frame.counter == self._sync_counter or axis.last_feedback is None:
-                axis.last_feedback = frame  # an older one (late, reordered) is no news: counter echo
-            if self.rt is not None and frame.counter == self._sync_counter and self._ts is not None:
-                self.rt.latency_s.append((self._ts - self._sync_epoch) * self._scale)
-            self._feedback.setdefault(frame.counter, {})[frame.node] = frame
-        elif isinstance(frame, m.Status):
-            axis.last_status = frame
-        elif isinstance(frame, m.Emcy):
-            axis.emcys.append(frame)
+        axis = self.axes.get(frame.node)  # type: ignore[union-attr]
+        if axis is not None:
+            handler(axis, frame)
+
+    def _on_sdo(self, axis: RemoteAxis, frame: m.SdoFrame) -> None:
+        if not frame.to_node:
+            axis.sdo.on_response(frame.data)
+
+    def _on_heartbeat(self, axis: RemoteAxis, frame: m.Heartbeat) -> None:
+        axis.nmt_state = frame.state
+        axis.last_heartbeat_s = self.clock.now()
+        if frame.state == NmtState.INITIALISING:
+            axis.booted = True
+
+    def _on_feedback(self, axis: RemoteAxis, frame: m.Feedback) -> None:
+        if frame.counter == self._sync_counter or axis.last_feedback is None:
+            axis.last_feedback = frame  # an older one (late, reordered) is no news: counter echo
+        if self.rt is not None and frame.counter == self._sync_counter and self._ts is not None:
+            self.rt.latency_s.append((self._ts - self._sync_epoch) * self._scale)
+        self._feedback.setdefault(frame.counter, {})[frame.node] = frame
+
+    def _on_status(self, axis: RemoteAxis, frame: m.Status) -> None:
+        axis.last_status = frame
+
+    def _on_emcy(self, axis: RemoteAxis, frame: m.Emcy) -> None:
+        axis.emcys.append(frame)
 
     async def sleep_until(self, t_s: float) -> None:
         """Wait until ``t_s``, producing the heartbeat on time and draining the bus."""
+        clock = self.clock
         while True:
-            now = self.clock.now()
+            now = clock.now()
             if self._next_hb <= now + 1e-12:
-                self.send(m.Heartbeat(MASTER_NODE_ID, int(NmtState.OPERATIONAL)))
+                self.send_raw(*self._heartbeat_raw)
                 self._next_hb = now + self.heartbeat_s
-            wake = min(t_s, self._next_hb)
+            wake = t_s if t_s <= self._next_hb else self._next_hb
             if self._rx is not None:
                 await self._receive_until(wake)
             elif wake > now:
-                await self.clock.sleep_until(wake)
+                await clock.sleep_until(wake)
             self.drain()
-            if self.clock.now() >= t_s - 1e-12:
+            if clock.now() >= t_s - 1e-12:
                 return
 
     async def sleep(self, dt_s: float) -> None:
@@ -334,7 +378,7 @@ class Master:
         self.send(m.Control(node, controlword))
 
     async def drive_state(self, node: int) -> DriveState | None:
-        return state_of(await self.read(node, Ix.STATUSWORD))
+        return drive_state_of(await self.read(node, Ix.STATUSWORD))
 
     async def enable(self) -> None:
         """NMT START, then every drive to OPERATION ENABLED (shutdown, switch on, enable)."""
@@ -382,11 +426,7 @@ class Master:
         axis answered it (the SYNC itself was lost: the axes still wait on the last one they
         answered, and would refuse a DEMAND for this one)."""
         now = self.clock.now()
-        phase = self.sync_phase_s
-        t_grid = math.ceil((now - phase) / self.period_s - 1e-9) * self.period_s + phase
-        if now - (t_grid - self.period_s) <= self.sync_tolerance_s:
-            t_grid -= self.period_s  # woke a little late for that instant: SYNC now, late
-        self._sync_grid_s = t_grid
+        t_grid = self._sync_grid_s = self._grid_instant(now)
         if t_grid > now + 1e-12:
             await self.sleep_until(t_grid)
         counter = self.next_counter
@@ -394,20 +434,36 @@ class Master:
         self.sync_time_s = self.clock.now()
         if self.rt is not None:
             self._measure_sync(counter, t_grid)
-        self.send(m.Sync(counter))
+        self._send_sync(counter)
         await self.sleep_until(self.sync_time_s + self.feedback_window_s)
         fb = self._feedback.pop(counter, {})
         if self.rt is not None and len(fb) < len(self.axes):
             self.rt.missed_deadlines += 1
         self._feedback.clear()
         for nid, f in fb.items():
-            st = state_of(f.statusword)
-            if st in (DriveState.FAULT, DriveState.FAULT_REACTION_ACTIVE):
+            if drive_state_of(f.statusword) in _FAULTY:
                 raise AxisFaultError(nid, self._last_fault(nid))
-        now = self.clock.now()
         answer = counter if fb or not self._answered else self._answered
         if fb:
             self._answered = counter
+        self._account(counter, fb)
+        return answer, fb
+
+    def _grid_instant(self, now: float) -> float:
+        """The SYNC grid instant a cycle starting at ``now`` [s] sends its SYNC at [s]: the next
+        multiple of the period (plus :attr:`sync_phase_s`), or the last one if it is at most
+        :attr:`sync_tolerance_s` ago."""
+        phase, period = self.sync_phase_s, self.period_s
+        t_grid = math.ceil((now - phase) / period - 1e-9) * period + phase
+        if now - (t_grid - period) <= self.sync_tolerance_s:
+            t_grid -= period  # woke a little late for that instant: SYNC now, late
+        return t_grid
+
+    def _account(self, counter: int, fb: dict[int, m.Feedback]) -> None:
+        """Per axis, after the feedback window of SYNC ``counter``: a boot-up while enabled, a
+        frozen position, or a second FEEDBACK missed in a row (or a silent axis) ends the run; a
+        first one missed is stood in for in ``fb`` (:meth:`_predicted`)."""
+        now = self.clock.now()
         for nid, ax in self.axes.items():
             if self.operating and ax.booted:
                 raise ProtocolError(f"axis {nid} sent a boot-up while enabled: it was reset")
@@ -424,7 +480,6 @@ class Master:
             self.stale_feedback += 1
             if ax.last_heartbeat_s >= 0 and now - ax.last_heartbeat_s > self.axis_timeout_s:
                 raise ProtocolError(f"axis {nid}: no heartbeat for {now - ax.last_heartbeat_s:.2f} s")
-        return answer, fb
 
     def _predicted(self, ax: RemoteAxis) -> m.Feedback:
         """The stand-in for a missing FEEDBACK: the last one, its position extrapolated by the

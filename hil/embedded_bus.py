@@ -33,6 +33,7 @@ How it plugs in
 
 from __future__ import annotations
 
+import functools
 import heapq
 import sys
 from collections import deque
@@ -184,6 +185,14 @@ class EmbeddedBus:
         next wake-up with the same bit times, the axes ignore each other's frames, and the master
         reads only after the batch, so the log and every delivery are those of the tick loop."""
         return not self.observers and self.sender_filter is None
+
+    def sender(self, bus: can.BusABC) -> Callable[[int, bytes], None] | None:
+        """For one of this model's endpoints, what its ``send`` of a standard data frame does,
+        without the ``can.Message``: ``(can_id, data)`` submitted now by its node (the rig's
+        frames out). None for any other bus."""
+        if isinstance(bus, ModelBus) and bus._hub is self:
+            return functools.partial(self.submit, bus.node)
+        return None
 
     def reaches_axes(self) -> bool:
         """Something pending may reach an axis: a due action, a disturbance, or a frame queued by

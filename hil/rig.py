@@ -57,6 +57,10 @@ class BusModelHook(Protocol):
         """Something pending may reach an axis (else the wake-ups to come are the axes' own)."""
         ...
 
+    def sender(self, bus: can.BusABC) -> Callable[[int, bytes], None] | None:
+        """A direct ``(can_id, data)`` send for one of the model's endpoints (None: use ``send``)."""
+        ...
+
     def batch_safe(self) -> bool:
         """True while nothing but the frames' own timing depends on when :meth:`on_wake` runs
         for the axes' frames (no observers or filters that read the bus's present tick)."""
@@ -130,9 +134,14 @@ class Rig:
         #: calls its ``on_wake`` at the start of tick ``wake_tick`` [ticks], which it keeps up to date
         self.wake_tick: int = sys.maxsize
         self._on_wake: Callable[[int], None] = _no_wake
+        #: per axis, the bus model's direct send of a frame, where nothing logs the rig's frames
+        #: (the model logs them at delivery): no ``can.Message`` per frame
+        self._senders: list[Callable[[int, bytes], None] | None] = [None] * len(self.buses)
         if bus_model is not None:
             self._on_wake = bus_model.on_wake
             bus_model.attach(self)
+            if log is None:
+                self._senders = [bus_model.sender(b) for b in self.buses]
         #: drain the buses at the start of :meth:`advance_to` and every cycle (off when a real-time
         #: loop reads them itself, as frames arrive: :mod:`hil.rig_server`)
         self.drain_while_advancing = True
@@ -340,6 +349,12 @@ class Rig:
 
     def _emit(self, axis: int, frames: Sequence[tuple[int, bytes]]) -> None:
         """Log and send frames of an axis, stamped now: the one way frames leave the rig."""
+        send = self._senders[axis]
+        if send is not None:
+            for can_id, data in frames:
+                send(can_id, data)
+            self.frames_out += len(frames)
+            return
         for can_id, data in frames:
             msg = self._stamp(can_id, data)
             if self._log is not None:

@@ -36,7 +36,7 @@ import numpy as np
 from axis_fw import tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
-from axis_fw.compiled import njit_inline
+from axis_fw.compiled import njit, njit_inline
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
 from protocol.cia402 import DriveState, Mode
@@ -156,6 +156,16 @@ def refuses(fi: Any, ff: Any, s: int) -> bool:
 
 
 @njit_inline
+def refuses_in_cycle(fi: Any) -> bool:
+    """A cycle from slice 0 would refuse at commissioning's window end or dwell limit (the
+    following error, which depends on the position, is known only at slice 14)."""
+    if fi[KIND] != KIND_CALIBRATE:
+        return False
+    cycles = fi[CAL_CYCLES] + 1
+    return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
+
+
+@njit_inline
 def _process_readings(fi: Any) -> None:
     """``tasks.process_readings``: the mean of the read buffer, unwrapped around the position."""
     ref = fi[POSITION16]
@@ -262,6 +272,19 @@ def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
     fi[NOW] = now
     fi[TC] = (s + 1) & 15
     return True
+
+
+@njit
+def run_cycles(fi: Any, ff: Any, readings: Any, sine: Any, n: int) -> int:
+    """``n`` cycles of :func:`run_slice` from slice 0, the k-th read slice of a cycle taking
+    ``readings[k]`` [counts]; returns the cycles run (fewer where a slice refuses). For tests and
+    ``hil bench``: one axis alone, without the plant."""
+    for c in range(n):
+        for _ in range(16):
+            s = fi[TC]
+            if not run_slice(fi, ff, readings[s >> 2] if is_read_slice(s) else 0, sine):
+                return c
+    return n
 
 
 # ---------------------------------------------------------------------------- Python side

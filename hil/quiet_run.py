@@ -81,10 +81,63 @@ def _integrate(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, fo
         t[0] += _H_S
 
 
+@njit_inline
+def _mean(seq: Any, m: Any) -> None:
+    """Each phase's duty averaged over the cycle's eight intervals (``plant.model._mean_duties``),
+    or the stage off."""
+    if seq[0] < 0.0:
+        m[0] = -1.0
+        m[1] = 0.0
+        m[2] = 0.0
+        return
+    for p in range(3):
+        acc = 0.0
+        for j in range(8):
+            acc += seq[3 * j + p]
+        m[p] = acc / 8
+
+
+@njit_inline
+def _averaged(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, foff: float, pos: Any,
+              t: Any) -> None:
+    """Reduced fidelity (``Plant.step_averaged``): the cycle's eight intervals as one RK4 step on
+    the mean duties, the angles after each interval interpolated (cubic Hermite on A and Ȧ at
+    the cycle's ends) into ``pos``."""
+    m1 = np.empty(3)
+    m2 = np.empty(3)
+    _mean(seq1, m1)
+    _mean(seq2, m2)
+    A1 = x[0]
+    A2 = x[1]
+    W1 = x[2]
+    W2 = x[3]
+    H = 8 * _H_S
+    end = np.empty(2)
+    if inductive:
+        INDUCTIVE_JIT(x, k, m1, m2, 1, H, foff, end)
+    else:
+        STATIC_JIT(x, k, m1, m2, 1, H, foff, end)
+    t[0] += 1 * H
+    B1 = x[0]
+    B2 = x[1]
+    V1 = x[2]
+    V2 = x[3]
+    for j in range(8):
+        tt = (j + 1) / 8
+        t2 = tt * tt
+        t3 = tt * tt * tt
+        h00 = 2 * t3 - 3 * t2 + 1
+        h10 = t3 - 2 * t2 + tt
+        h01 = -2 * t3 + 3 * t2
+        h11 = t3 - t2
+        pos[2 * j] = h00 * A1 + h10 * H * W1 + h01 * B1 + h11 * H * V1
+        pos[2 * j + 1] = h00 * A2 + h10 * H * W2 + h01 * B2 + h11 * H * V2
+
+
 @njit
-def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi0: Any, ff0: Any,
-            fi1: Any, ff1: Any, noise0: Any, noise1: Any, ni: Any, amp: Any, smpv: Any, sine: Any,
-            stops: Any, hits: Any) -> int:
+def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: float,
+            foff_cycle: float, t: Any, fi0: Any, ff0: Any, fi1: Any, ff1: Any, noise0: Any,
+            noise1: Any, ni: Any, amp: Any, smpv: Any, sine: Any, stops: Any, hits: Any) -> int:
     """Up to ``n_max`` quiet slices of both axes (in step); returns how many ran. ``t`` = [plant
     time s], ``ni`` = each resolver's next noise index, ``amp`` = each resolver's noise amplitude
     (0: none), ``stops`` = (A1 low, A1 high, q2 low, q2 high) [rad], ``hits`` = [contacts, in a
@@ -92,7 +145,10 @@ def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi
 
     At the first even slice of a cycle in the run, the plant integrates every PWM interval of the
     cycle that ends in the run at once (their duties are the front buffer's, fixed until the next
-    slice 0), recording the angles after each, from which the read slices read."""
+    slice 0), recording the angles after each, from which the read slices read. ``averaged``
+    (reduced fidelity): a whole cycle is one averaged step (:func:`_averaged`), as the rig's
+    batched cycles do; a cycle that this run could leave part-way (a fresh noise block, the end
+    of a commissioning window) is left whole to the rig."""
     seq1 = np.empty(24)
     seq2 = np.empty(24)
     pos = np.empty(16)
@@ -113,6 +169,10 @@ def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi
                 x[:] = x_saved
                 t[0] = t_saved
                 _integrate(inductive, x, k, seq1, seq2, j_end - j_first, foff, pos, t)
+            break
+        if averaged and s == 0 and n_max - done >= 16 and (
+                (amp[0] and ni[0] + 4 > len(noise0)) or (amp[1] and ni[1] + 4 > len(noise1))
+                or qc.refuses_in_cycle(fi0) or qc.refuses_in_cycle(fi1)):
             break
         r0 = 0
         r1 = 0
@@ -136,7 +196,10 @@ def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi
             _duties(fi1, smpv, j0, j1, seq2)
             x_saved[:] = x
             t_saved = t[0]
-            _integrate(inductive, x, k, seq1, seq2, j1 - j0, foff, pos, t)
+            if averaged and j1 - j0 == 8:
+                _averaged(inductive, x, k, seq1, seq2, foff_cycle, pos, t)
+            else:
+                _integrate(inductive, x, k, seq1, seq2, j1 - j0, foff, pos, t)
             j_first = j0
             j_next = j1
         done += 1
@@ -178,8 +241,10 @@ def run_quiet(rig: Rig, tick: int) -> int:
     amp = np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64)
     t = np.array([st.t_s])
     hits = np.array([rig.hard_stop_contacts, rig._in_stop], dtype=np.int64)
-    done = _slices(last - now, plant.inductance, st.x, plant._k_arr,
-                   plant._foff(_H_S) if plant.inductance else 0.0, t,
+    inductive = plant.inductance
+    done = _slices(last - now, inductive, rig.fidelity == "reduced", st.x, plant._k_arr,
+                   plant._foff(_H_S) if inductive else 0.0,
+                   plant._foff(8 * _H_S) if inductive else 0.0, t,
                    fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, ni, amp,
                    qc.SMPV_ARRAY, qc.SINE_ARRAY, np.array(rig._stops), hits)
     if done == 0:

@@ -146,9 +146,8 @@ class Rig:
         #: loop reads them itself, as frames arrive: :mod:`hil.rig_server`)
         self.drain_while_advancing = True
         #: run quiet slices compiled (:mod:`hil.quiet_run`): with a bus model (which delivers every
-        #: frame at a wake-up), at full fidelity and with the plant's compiled kernel
-        self._quiet = (batched and bus_model is not None and self.fidelity == "full"
-                       and self.plant.jit)
+        #: frame at a wake-up) and the plant's compiled kernel
+        self._quiet = batched and bus_model is not None and self.plant.jit
         self._flush_tx()
 
     def _rdc_reader(self, axis: int) -> Callable[[], int]:

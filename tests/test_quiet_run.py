@@ -52,12 +52,7 @@ def _firmware(setup: Setup, readings: list[int]) -> AxisFirmware:
 
 def _run_cycle(fi: np.ndarray, ff: np.ndarray, readings: list[int]) -> bool:
     """The 16 slices of a cycle, compiled, with the four readings; False where one refuses."""
-    it = iter(readings)
-    for _ in range(16):
-        reading = next(it) if qc.is_read_slice(int(fi[qc.TC])) else 0
-        if not qc.run_slice(fi, ff, reading, qc.SINE_ARRAY):
-            return False
-    return True
+    return bool(qc.run_cycles(fi, ff, np.array(readings, dtype=np.int64), qc.SINE_ARRAY, 1))
 
 
 def _state(fw: AxisFirmware) -> tuple[object, ...]:
@@ -223,12 +218,13 @@ def test_smpv_codes_cover_the_buffers() -> None:
     assert [SMPV_TABLE[c] for c in fi[qc.FRONT:qc.FRONT + 3]] == fw._smb_front
 
 
-def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, Rig]:
-    path = f"{tmp_path}/{'q' if quiet else 'b'}.log"
+def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch,
+             fidelity: str = "full") -> tuple[bytes, Rig]:
+    path = f"{tmp_path}/{'q' if quiet else 'b'}{fidelity}.log"
     rigs: list[Rig] = []
 
     def rig(*a, **k):  # type: ignore[no-untyped-def]
-        rigs.append(Rig(*a, **k))
+        rigs.append(Rig(*a, fidelity=fidelity, **k))
         rigs[-1]._quiet = rigs[-1]._quiet and quiet
         return rigs[-1]
 
@@ -251,3 +247,15 @@ def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
     assert len(a) > 10_000 and a == b
     assert rig_a.quiet_slices == 0
     assert rig_b.quiet_slices > 0.6 * rig_b.now
+
+
+def test_reduced_fidelity_the_same_with_or_without_quiet_slices(
+        tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Reduced fidelity (a whole cycle is one averaged plant step): the compiled slices give the
+    rig's batched cycles' log byte for byte, and differ from full fidelity."""
+    a, _ = _session(tmp_path, False, monkeypatch, "reduced")
+    b, rig_b = _session(tmp_path, True, monkeypatch, "reduced")
+    assert a == b
+    assert rig_b.quiet_slices > 0.6 * rig_b.now
+    full, _ = _session(tmp_path, True, monkeypatch, "full")
+    assert full != b

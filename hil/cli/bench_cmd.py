@@ -17,8 +17,11 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from axis_fw import batch
+import numpy as np
+
+from axis_fw import batch, quiet_cycle
 from axis_fw.firmware import AxisFirmware
+from hil import quiet_run
 from hil.campaign import RunSpec, check_override, run_one
 from hil.physical import RigParams
 from hil.plant import Plant
@@ -65,18 +68,31 @@ def experiment(fidelity: str, movements: str = "I+II+III+IV", seed: int = 0) -> 
         syncs[0] += 1
         return await sync(self)
 
+    kernel = quiet_run._slices
+    quiet = [0.0, 0]
+
+    def timed_slices(*args: Any) -> int:
+        t0 = time.perf_counter()
+        n: int = kernel(*args)
+        quiet[0] += time.perf_counter() - t0
+        quiet[1] += n
+        return n
+
     Rig.advance_to = timed_advance  # type: ignore[method-assign]
     Master.sync = counted_sync  # type: ignore[method-assign]
+    quiet_run._slices = timed_slices  # type: ignore[assignment]
     try:
         row = run_one(RunSpec(None, (("fidelity", fidelity), ("movements", movements)), seed))
     finally:
         Rig.advance_to = advance  # type: ignore[method-assign]
         Master.sync = sync  # type: ignore[method-assign]
+        quiet_run._slices = kernel
     if row.error:
         raise RuntimeError(f"the default experiment failed at {fidelity} fidelity: {row.error}")
     return {"realtime_factor": row.virtual_s / row.wall_s, "wall_s": row.wall_s,
             "virtual_s": row.virtual_s, "rig_s": rig_s[0], "master_s": row.wall_s - rig_s[0],
-            "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm}
+            "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm,
+            "quiet_slices": quiet[1], "quiet_s": quiet[0]}
 
 
 # ------------------------------------------------------------------------------ the parts
@@ -119,8 +135,10 @@ def _median_us(fn: Callable[[], int], repeats: int) -> float:
 
 
 def axis_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
-    """us per 16-slice cycle of one enabled axis: batched (``axis_fw.batch``, what the rig runs)
-    and tick by tick (16 calls of ``tick``). A SYNC + DEMAND every 15 cycles (100 Hz)."""
+    """us per 16-slice cycle of one enabled axis: compiled (``axis_fw.quiet_cycle``, what the rig
+    runs between frames), batched (``axis_fw.batch``, what it runs around them) and tick by tick
+    (16 calls of ``tick``). The batched and ticked runs get a SYNC + DEMAND every 15 cycles
+    (100 Hz); the compiled run is the quiet cycles alone."""
     fw = _enabled_axis()
 
     def frames(k: int) -> None:
@@ -151,7 +169,13 @@ def axis_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
             fw.tx.clear()
         return cycles
 
-    return {"batched": _median_us(batched, repeats), "tick_by_tick": _median_us(ticked, repeats)}
+    def compiled() -> int:  # the quiet cycles between the frames (hil.quiet_run)
+        fi, ff = quiet_cycle.pack(fw)
+        readings = np.array([fw.position16] * 4, dtype=np.int64)
+        return quiet_cycle.run_cycles(fi, ff, readings, quiet_cycle.SINE_ARRAY, cycles)
+
+    return {"batched": _median_us(batched, repeats), "tick_by_tick": _median_us(ticked, repeats),
+            "compiled": _median_us(compiled, repeats)}
 
 
 def plant_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
@@ -234,11 +258,16 @@ def run(args: argparse.Namespace) -> int:
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["full"]["virtual_s"] / CYCLE_S
+    q = runs["full"][0]
+    quiet_us = q["quiet_s"] / max(1, q["quiet_slices"]) * SLICES_PER_CYCLE * 1e6
     doc.update({
         "realtime_factor_full": med["full"]["realtime_factor"],
         "realtime_factor_reduced": med["reduced"]["realtime_factor"],
-        "axis_cycle_us": ax["batched"],
+        "axis_cycle_us": ax["compiled"],
+        "axis_cycle_us_batched": ax["batched"],
         "axis_cycle_us_tick_by_tick": ax["tick_by_tick"],
+        "quiet_cycle_us": quiet_us,
+        "quiet_slice_share": q["quiet_slices"] / (q["virtual_s"] / TICK_S),
         "plant_cycle_us": pl["full"],
         "plant_cycle_us_reduced": pl["reduced"],
         "plant_cycle_us_tick_by_tick": pl["tick_by_tick"],
@@ -255,7 +284,8 @@ def run(args: argparse.Namespace) -> int:
     })
     doc["machine"]["load_average_end"] = list(os.getloadavg())
     doc["bench_wall_s"] = time.perf_counter() - t_start
-    for k in ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "plant_cycle_us",
+    for k in ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "quiet_cycle_us",
+              "plant_cycle_us",
               "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference"):
         print(f"{k:<36} {doc[k]:10.3f}")
     if args.json_path:

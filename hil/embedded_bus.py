@@ -96,9 +96,12 @@ class EmbeddedBus:
         self.channel = channel
         self.model = CanBusModel(nodes=[MASTER, *self.node_ids, *extra_nodes], timebase=timebase)
         self._bitrate = self.model.timebase.bitrate
+        self._tick_to_bits_ceil = self.model.timebase.tick_to_bits_ceil
         self._log = log
         self._rig: Rig | None = None
         self._axis_index: dict[NodeName, int] = {}
+        #: by sender: the indexes in ``rig.firmwares`` of the axes that receive its frames
+        self._receiving_axes: dict[NodeName, tuple[int, ...]] = {}
         self.endpoints: dict[NodeName, ModelBus] = {n: ModelBus(self, n, channel)
                                                     for n in (MASTER, *self.node_ids)}
         self._actions: list[tuple[int, int, Callable[[int], None]]] = []
@@ -122,6 +125,7 @@ class EmbeddedBus:
         """Called by the rig's constructor (before its first frame is sent)."""
         self._rig = rig
         self._axis_index = {nid: i for i, nid in enumerate(rig.node_ids)}
+        self._receiving_axes = {}
         self._rewake()
 
     def axis_buses(self) -> list[can.BusABC]:
@@ -143,7 +147,8 @@ class EmbeddedBus:
 
     # ---------------------------------------------------------------- frames and actions
     def submit(self, node: NodeName, can_id: int, data: bytes, tick: int | None = None) -> None:
-        """``node`` sends a frame at ``tick`` [ticks] (default: now), through the sender filter."""
+        """``node`` sends a frame at ``tick`` [ticks] (default: now), through the sender filter
+        (``enqueue`` and ``at`` keep the rig's wake-up up to date)."""
         t = self.now if tick is None else tick
         if self.sender_filter is None:
             self.enqueue(node, t, can_id, data)
@@ -153,11 +158,10 @@ class EmbeddedBus:
                     self.enqueue(node, t, cid, d)
                 else:
                     self.at(t + delay, _Submit(self, node, cid, d))
-        self._rewake()
 
     def enqueue(self, node: NodeName, tick: int, can_id: int, data: bytes, **flags: Any) -> None:
         """Into ``node``'s transmit queue at ``tick`` [ticks], past the sender filter."""
-        t_bits = self.model.timebase.tick_to_bits_ceil(tick)
+        t_bits = self._tick_to_bits_ceil(tick)
         q = self._fifo.get(node)
         if q is None:
             self.model.submit(node, t_bits, can_id, data, **flags)
@@ -221,26 +225,39 @@ class EmbeddedBus:
                 obs(ev)
 
     def _deliver(self, tx: Transmission) -> None:
+        """A good frame: to the log, the other axes, and the master's inbox (as a ``can.Message``
+        stamped with its end-of-frame instant [s], made only if the log or the master takes it)."""
         self.frames += 1
         self.last_queueing_bits = tx.start_bits - self._enqueued.pop(tx.frame_seq, tx.submit_bits)
-        msg = can.Message(timestamp=tx.end_bits / self._bitrate, arbitration_id=tx.can_id, data=tx.data,
-                          is_extended_id=tx.extended, is_remote_frame=tx.remote, channel=self.channel,
-                          dlc=tx.dlc)
-        if self._log is not None:
-            self._log(msg)
-        rig = self._rig
         sender = tx.sender
+        to_master = sender != MASTER
+        msg = None
+        if to_master or self._log is not None:
+            msg = can.Message(timestamp=tx.end_bits / self._bitrate, arbitration_id=tx.can_id,
+                              data=tx.data, is_extended_id=tx.extended, is_remote_frame=tx.remote,
+                              channel=self.channel, dlc=tx.dlc)
+            if self._log is not None:
+                self._log(msg)
+        rig = self._rig
         if rig is not None and not (tx.extended or tx.remote):
             fws = rig.firmwares
-            for nid, i in self._axis_index.items():
-                if nid != sender:
-                    fws[i].on_frame(tx.can_id, tx.data)
-            if sender == MASTER:
+            for i in self._axes_receiving(sender):
+                fws[i].on_frame(tx.can_id, tx.data)
+            if not to_master:
                 rig.frames_in += 1
         elif rig is not None:
             rig.frames_ignored += 1  # remote or 29-bit: filtered before the firmware
-        if sender != MASTER:
+        if msg is not None and to_master:
             self.endpoints[MASTER].inbox.append(msg)
+
+    def _axes_receiving(self, sender: NodeName) -> tuple[int, ...]:
+        """The indexes in ``rig.firmwares`` of the axes that receive ``sender``'s frames (all but
+        the sender), in node-id order; one entry per node that sends."""
+        axes = self._receiving_axes.get(sender)
+        if axes is None:
+            axes = self._receiving_axes[sender] = tuple(
+                i for nid, i in self._axis_index.items() if nid != sender)
+        return axes
 
     def _rewake(self) -> None:
         rig = self._rig

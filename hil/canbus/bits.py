@@ -22,7 +22,8 @@ bit after every 5 equal consecutive bits from SOF to the end of the CRC sequence
 toward the next run, and a stuff bit is inserted after the CRC sequence when its last 5 bits are equal
 (it falls before the CRC delimiter).
 
-Durations are cached per frame content (``functools.lru_cache``), so a repeated frame costs a dict look-up.
+Durations are cached per frame content (``functools.lru_cache``, bounded), so a repeated frame costs a dict
+look-up; a new one costs one pass over its bytes for the CRC and one for the stuffing (table-driven).
 """
 
 from __future__ import annotations
@@ -67,8 +68,8 @@ def crc15_int(value: int, nbits: int) -> int:
     """
     crc = 0
     table = _CRC_TABLE
-    for i in range((nbits + 7) // 8 - 1, -1, -1):
-        crc = ((crc << 8) & 0x7FFF) ^ table[((crc >> 7) ^ (value >> (8 * i))) & 0xFF]
+    for byte in value.to_bytes((nbits + 7) // 8, "big"):
+        crc = ((crc << 8) & 0x7FFF) ^ table[((crc >> 7) ^ byte) & 0xFF]
     return crc
 
 
@@ -142,22 +143,16 @@ def stuff(bits: str) -> str:
         bits = ("1" if bits[i] == "0" else "0") + bits[i + 5:]
 
 
-_STUFF_STEP: dict[tuple[int, str], tuple[int, int]] = {}
+def _stuff_run(state: int, value: int, nbits: int) -> tuple[int, int]:
+    """Run ``nbits`` bits of ``value`` (most significant first) through the stuffing automaton.
 
-
-def _stuff_step(state: int, chunk: str) -> tuple[int, int]:
-    """Run ``chunk`` through the stuffing automaton from ``state`` (= 8 * last bit + run length 0..4).
-
-    Returns the new state and the number of stuff bits inserted; memoised (at most 10 states x 511 chunks).
+    ``state`` = 8 * last bit + run length (1..4; 0: no bit yet). Returns the new state and the number
+    of stuff bits inserted. Bit by bit: it only fills the tables below.
     """
-    key = (state, chunk)
-    hit = _STUFF_STEP.get(key)
-    if hit is not None:
-        return hit
     bit, run = divmod(state, 8)
     count = 0
-    for c in chunk:
-        b = 1 if c == "1" else 0
+    for i in range(nbits - 1, -1, -1):
+        b = (value >> i) & 1
         if run and b == bit:
             run += 1
         else:
@@ -165,21 +160,45 @@ def _stuff_step(state: int, chunk: str) -> tuple[int, int]:
         if run == 5:
             count += 1
             bit, run = 1 - bit, 1
-    out = (8 * bit + run, count)
-    _STUFF_STEP[key] = out
-    return out
+    return 8 * bit + run, count
+
+
+def _stuff_tables() -> tuple[tuple[int, ...], tuple[tuple[int, ...], ...]]:
+    """The automaton 8 bits at a time, entries ``new state << 2 | stuff bits`` (at most 2 per byte).
+
+    ``step[state << 8 | byte]`` from any state (0..12); ``head[k][chunk]`` for the first ``k`` bits
+    (1..8) of a sequence, from the start state 0.
+    """
+    def entry(state: int, value: int, nbits: int) -> int:
+        new, count = _stuff_run(state, value, nbits)
+        return new << 2 | count
+
+    step = tuple(entry(state, byte, 8) for state in range(13) for byte in range(256))
+    head = ((),) + tuple(tuple(entry(0, v, k) for v in range(1 << k)) for k in range(1, 9))
+    return step, head
+
+
+_STUFF_STEP, _STUFF_HEAD = _stuff_tables()
+
+
+def stuff_count_int(value: int, nbits: int) -> int:
+    """Number of stuff bits :func:`stuff` would insert into the ``nbits``-bit sequence ``value`` (first
+    bit = most significant; leading zeros count), a byte at a time through a table of the automaton."""
+    if nbits <= 0:
+        return 0
+    chunks = value.to_bytes((nbits + 7) // 8, "big")
+    e = _STUFF_HEAD[nbits % 8 or 8][chunks[0]]
+    count = e & 3
+    step = _STUFF_STEP
+    for byte in chunks[1:]:
+        e = step[(e >> 2) << 8 | byte]
+        count += e & 3
+    return count
 
 
 def stuff_count(bits: str) -> int:
-    """Number of stuff bits :func:`stuff` would insert, 8 bits at a time through a memoised automaton."""
-    state = count = 0
-    memo = _STUFF_STEP
-    for i in range(0, len(bits), 8):
-        chunk = bits[i:i + 8]
-        hit = memo.get((state, chunk))
-        state, c = hit if hit is not None else _stuff_step(state, chunk)
-        count += c
-    return count
+    """Number of stuff bits :func:`stuff` would insert into a bit string (:func:`stuff_count_int`)."""
+    return stuff_count_int(int(bits, 2), len(bits)) if bits else 0
 
 
 def stuffed_region(can_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
@@ -196,16 +215,18 @@ def frame_bitstring(can_id: int, data: bytes = b"", *, extended: bool = False, r
 
 
 @lru_cache(maxsize=8192)
-def _stuffed_len(can_id: int, data: bytes, extended: bool, remote: bool, dlc: int | None) -> int:
+def stuffed_len_cached(can_id: int, data: bytes, extended: bool, remote: bool, dlc: int | None) -> int:
+    """:func:`stuffed_len` with every argument positional and ``data`` as ``bytes`` (the bus model's
+    per-frame call: one look-up in a bounded cache of the last 8192 frame contents) [bit times]."""
     value, nbits = _unstuffed_int(can_id, data, extended, remote, dlc)
     whole = (value << 15) | crc15_int(value, nbits)
-    return nbits + 15 + stuff_count(format(whole, f"0{nbits + 15}b"))
+    return nbits + 15 + stuff_count_int(whole, nbits + 15)
 
 
 def stuffed_len(can_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,
                 dlc: int | None = None) -> int:
     """Length of SOF .. CRC sequence after stuffing [bit times] (cached)."""
-    return _stuffed_len(can_id, bytes(data), extended, remote, dlc)
+    return stuffed_len_cached(can_id, bytes(data), extended, remote, dlc)
 
 
 def stuff_bits_count(can_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,

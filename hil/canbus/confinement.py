@@ -85,17 +85,21 @@ class ErrorCounters:
         return self._settle()
 
     def transmit_ok(self) -> tuple[ErrorState, ErrorState] | None:
-        """Rule 7."""
+        """Rule 7 (error-active with TEC = 0 and REC <= 127: nothing changes)."""
         if self.tec > 0:
             self.tec -= 1
+        elif self.state is ErrorState.ACTIVE and self.rec <= PASSIVE_LIMIT:
+            return None
         return self._settle()
 
     def receive_ok(self) -> tuple[ErrorState, ErrorState] | None:
-        """Rule 8."""
+        """Rule 8 (error-active with REC = 0 and TEC <= 127: nothing changes)."""
         if self.rec > PASSIVE_LIMIT:
             self.rec = self.rec_after_passive
         elif self.rec > 0:
             self.rec -= 1
+        elif self.state is ErrorState.ACTIVE and self.tec <= PASSIVE_LIMIT:
+            return None
         return self._settle()
 
     def set(self, tec: int, rec: int) -> tuple[ErrorState, ErrorState] | None:

@@ -57,8 +57,9 @@ import bisect
 from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
-from hil.canbus.bits import IFS_BITS, TAIL_BITS, stuffed_len
+from hil.canbus.bits import IFS_BITS, TAIL_BITS, stuffed_len_cached
 from hil.canbus.confinement import (
     RECOVERY_SEQUENCE_BITS,
     RECOVERY_SEQUENCES,
@@ -96,7 +97,7 @@ def arbitration_key(can_id: int, *, extended: bool = False, remote: bool = False
     return (can_id << 21) | (int(remote) << 20)
 
 
-@dataclass
+@dataclass(slots=True)
 class _Frame:
     seq: int
     submit_bits: int
@@ -111,7 +112,7 @@ class _Frame:
     attempts: int = 0
 
 
-@dataclass
+@dataclass(slots=True)
 class _Node:
     name: NodeName
     counters: ErrorCounters
@@ -125,8 +126,9 @@ class _Node:
     corrupt: deque[int | None] = field(default_factory=deque)
 
 
-@dataclass(frozen=True)
-class _Plan:
+class _Plan(NamedTuple):
+    """What happens next on the bus, if nothing more is submitted: a pure function of the state."""
+
     start: int
     commit_at: int
     node: _Node | None
@@ -160,6 +162,7 @@ class CanBusModel:
         self._corrupt_any: deque[int | None] = deque()
         self._plan_cache: _Plan | None = None
         self._plan_valid = False
+        self._others: dict[NodeName | None, tuple[_Node, ...]] = {}  # receivers by sender, none bus-off
         self._intervals: deque[tuple[int, int]] = deque(maxlen=history)
         self._frames = 0
         self._error_frames = 0
@@ -176,6 +179,7 @@ class CanBusModel:
         """Attach a node (it acknowledges and receives from now on); no-op if attached."""
         if node not in self._nodes:
             self._nodes[node] = _Node(node, ErrorCounters(rec_after_passive=self.rec_after_passive))
+            self._others.clear()
             self._invalidate()
 
     @property
@@ -200,16 +204,18 @@ class CanBusModel:
         """
         if t_bits < self._now:
             raise ValueError(f"submit at {t_bits} bits is in the past (now = {self._now})")
-        self.add_node(node)
-        n = self._nodes[node]
+        n = self._nodes.get(node)
+        if n is None:
+            self.add_node(node)
+            n = self._nodes[node]
         data = bytes(data)
-        length = stuffed_len(can_id, data, extended=extended, remote=remote, dlc=dlc)
+        length = stuffed_len_cached(can_id, data, extended, remote, dlc)
         code = (0 if dlc is None else dlc) if remote else len(data)
         self._frame_seq += 1
         key = arbitration_key(can_id, extended=extended, remote=remote)
         n.pending.append(_Frame(self._frame_seq, t_bits, key, can_id, data, extended, remote, code,
                                 n.one_shot if one_shot is None else one_shot, length))
-        self._invalidate()
+        self._invalidate_for_submission(t_bits)
         return self._frame_seq
 
     def submit_at_tick(self, node: NodeName, tick: int, can_id: int, data: bytes = b"", *,
@@ -300,8 +306,10 @@ class CanBusModel:
         """When :meth:`run_until` will next record something (end of EOF of the next good frame, first bit of
         the next error flag, or a bus-off recovery) if nothing more is submitted or injected [bit times];
         None if the bus will stay idle."""
-        plan = self._plan()
+        plan = self._plan_cache if self._plan_valid else self._plan()
         t = None if plan is None else plan.commit_at
+        if not self._bus_off:
+            return t
         for n in self._bus_off_nodes():
             r = self._recovery_time(n)
             if (plan is None or r <= plan.start) and (t is None or r < t):
@@ -348,6 +356,14 @@ class CanBusModel:
     def _invalidate(self) -> None:
         self._plan_valid = False
 
+    def _invalidate_for_submission(self, t_bits: int) -> None:
+        """A frame was queued at ``t_bits``. A plan whose SOF is before it stays exact: the frame
+        cannot take part in that arbitration, and nothing else in the plan depends on it (every
+        node's first possible start stays after the planned one or is unchanged)."""
+        plan = self._plan_cache
+        if not (self._plan_valid and plan is not None and t_bits > plan.start):
+            self._plan_valid = False
+
     def _bus_off_nodes(self) -> list[_Node]:
         return list(self._bus_off.values()) if self._bus_off else []
 
@@ -375,31 +391,58 @@ class CanBusModel:
         return self._plan_cache
 
     def _make_plan(self) -> _Plan | None:
-        idle = self._idle_from
-        ready: list[tuple[int, _Node]] = []
-        recoveries: list[tuple[int, _Node]] = []
-        for n in self._nodes.values():
-            if n.counters.state is ErrorState.BUS_OFF:
-                r = self._recovery_time(n)
-                recoveries.append((r, n))
-                if not n.pending:
-                    continue
-                floor = r
-            else:
-                if not n.pending:
-                    continue
-                floor = n.suspend_until
-            first = min(f.submit_bits for f in n.pending)
-            ready.append((max(idle, floor, first), n))
+        s, ready = self._ready()
+        recoveries = self._recoveries() if self._bus_off else []
         d = self._disturbances[0] if self._disturbances else None
-        s = min(t for t, _ in ready) if ready else None
         if d is not None and (s is None or d < s):
-            rec = tuple(n for r, n in recoveries if r <= d)
-            receivers = tuple(n for n in self._nodes.values()
-                              if n.counters.state is not ErrorState.BUS_OFF or n in rec)
-            return _Plan(d, d + 1, None, None, d + 1, "idle", receivers, None, rec)
+            rec = tuple(n for r, n in recoveries if r <= d) if recoveries else ()
+            return _Plan(d, d + 1, None, None, d + 1, "idle", self._receivers(None, rec), None, rec)
         if s is None:
             return None
+        frame, sender = self._arbitrate(s, ready)
+        rec = tuple(n for r, n in recoveries if r <= s) if recoveries else ()
+        return self._frame_plan(s, sender, frame, rec, d)
+
+    def _ready(self) -> tuple[int | None, list[tuple[int, _Node]]]:
+        """Each node with a frame waiting and the first instant it may start: bus idle, its suspend or
+        bus-off recovery end, its earliest submission [bit times]; and the earliest (None: no frame)."""
+        idle = self._idle_from
+        ready: list[tuple[int, _Node]] = []
+        s: int | None = None
+        for n in self._nodes.values():
+            pending = n.pending
+            if not pending:
+                continue
+            floor = self._recovery_time(n) if n.counters.state is ErrorState.BUS_OFF else n.suspend_until
+            first = pending[0].submit_bits if len(pending) == 1 else min(f.submit_bits for f in pending)
+            t = max(idle, floor, first)
+            ready.append((t, n))
+            if s is None or t < s:
+                s = t
+        return s, ready
+
+    def _recoveries(self) -> list[tuple[int, _Node]]:
+        """The bus-off nodes, in attachment order, with their recovery time on a quiet bus [bit times]."""
+        return [(self._recovery_time(n), n) for n in self._nodes.values()
+                if n.counters.state is ErrorState.BUS_OFF]
+
+    def _receivers(self, sender: _Node | None, rec: tuple[_Node, ...]) -> tuple[_Node, ...]:
+        """The nodes that receive (and acknowledge) a frame of ``sender`` (None: a disturbance of the
+        idle bus): all others that are not bus-off or recover before it starts (``rec``). Without a
+        bus-off node, one tuple per sender, kept until a node is attached."""
+        if self._bus_off:
+            return tuple(n for n in self._nodes.values() if n is not sender
+                         and (n.counters.state is not ErrorState.BUS_OFF or n in rec))
+        name = None if sender is None else sender.name
+        others = self._others.get(name)
+        if others is None:
+            others = self._others[name] = tuple(n for n in self._nodes.values() if n is not sender)
+        return others
+
+    @staticmethod
+    def _arbitrate(s: int, ready: list[tuple[int, _Node]]) -> tuple[_Frame, _Node]:
+        """The frame that wins the arbitration at SOF ``s`` [bit times] and its sender: lowest arbitration
+        field among the frames submitted by ``s`` of the nodes ready at ``s``, then submission, then call."""
         best: tuple[tuple[int, int, int], _Frame, _Node] | None = None
         for t, n in ready:
             if t != s:
@@ -410,10 +453,13 @@ class CanBusModel:
                     if best is None or order < best[0]:
                         best = (order, f, n)
         assert best is not None
-        _, frame, sender = best
-        rec = tuple(n for r, n in recoveries if r <= s)
-        receivers = tuple(n for n in self._nodes.values() if n is not sender
-                          and (n.counters.state is not ErrorState.BUS_OFF or n in rec))
+        return best[1], best[2]
+
+    def _frame_plan(self, s: int, sender: _Node, frame: _Frame, rec: tuple[_Node, ...],
+                    d: int | None) -> _Plan:
+        """The outcome of ``frame`` started at ``s``: good, or the first of a corruption, the
+        disturbance ``d`` and an ACK error (no receiver) [bit times]."""
+        receivers = self._receivers(sender, rec)
         length = frame.stuffed_bits
         end = s + length + TAIL_BITS
         error_at: int | None = None
@@ -433,6 +479,8 @@ class CanBusModel:
         return _Plan(s, commit, sender, frame, error_at, kind, receivers, corrupt_from, rec)
 
     def _commit_recoveries(self, limit: int) -> None:
+        if not self._bus_off:
+            return
         for n in self._bus_off_nodes():
             r = self._recovery_time(n)
             if r <= limit:
@@ -446,6 +494,8 @@ class CanBusModel:
 
     def _break_recessive_run(self, t: int, recovered: tuple[_Node, ...]) -> None:
         """SOF (or a disturbance) at ``t``: recoveries due before it, then count the run for the rest."""
+        if not (recovered or self._bus_off):
+            return
         for n in recovered:
             self._recover(n, self._recovery_time(n))
         for n in self._bus_off_nodes():
@@ -456,33 +506,46 @@ class CanBusModel:
     def _commit(self, plan: _Plan) -> BusEvent:
         self._break_recessive_run(plan.start, plan.recoveries)
         self._invalidate()
+        return self._commit_frame(plan) if plan.error_at is None else self._commit_error(plan)
+
+    def _commit_frame(self, plan: _Plan) -> Transmission:
+        """The planned frame went through: counters, occupancy, the record."""
         s = plan.start
         sender, frame = plan.node, plan.frame
-        if plan.error_at is None:
-            assert sender is not None and frame is not None
-            end = s + frame.stuffed_bits + TAIL_BITS
-            busy_until = end + IFS_BITS
-            frame.attempts += 1
-            sender.pending.remove(frame)
-            self._record(end, sender, sender.counters.transmit_ok(), "transmitted")
-            sender.sent += 1
-            for r in plan.receivers:
-                self._record(end, r, r.counters.receive_ok(), "received")
-                r.received += 1
-            self._run_start = end - _FRAME_RECESSIVE_TAIL
-            self._idle_from = busy_until
-            if sender.counters.state is ErrorState.PASSIVE:
-                sender.suspend_until = busy_until + SUSPEND_BITS
-            self._frames += 1
-            self._frame_busy += busy_until - s
-            self._stuff_bits += frame.stuffed_bits - (54 if frame.extended else 34) - 8 * len(frame.data)
-            self._intervals.append((s, busy_until))
-            self._drop_disturbances(busy_until)
-            self._seq += 1
-            return Transmission(self._seq, sender.name, frame.can_id, frame.data, frame.extended,
-                                frame.remote, frame.dlc, frame.submit_bits, s, end, busy_until,
-                                self.timebase.bits_to_tick_ceil(end), frame.attempts, frame.seq)
+        assert sender is not None and frame is not None
+        end = s + frame.stuffed_bits + TAIL_BITS
+        busy_until = end + IFS_BITS
+        frame.attempts += 1
+        sender.pending.remove(frame)
+        change = sender.counters.transmit_ok()
+        if change is not None:
+            self._record(end, sender, change, "transmitted")
+        sender.sent += 1
+        for r in plan.receivers:
+            change = r.counters.receive_ok()
+            if change is not None:
+                self._record(end, r, change, "received")
+            r.received += 1
+        self._run_start = end - _FRAME_RECESSIVE_TAIL
+        self._idle_from = busy_until
+        if sender.counters.state is ErrorState.PASSIVE:
+            sender.suspend_until = busy_until + SUSPEND_BITS
+        self._frames += 1
+        self._frame_busy += busy_until - s
+        self._stuff_bits += frame.stuffed_bits - (54 if frame.extended else 34) - 8 * len(frame.data)
+        self._intervals.append((s, busy_until))
+        self._drop_disturbances(busy_until)
+        self._seq += 1
+        return Transmission(self._seq, sender.name, frame.can_id, frame.data, frame.extended,
+                            frame.remote, frame.dlc, frame.submit_bits, s, end, busy_until,
+                            self.timebase.bits_to_tick_ceil(end), frame.attempts, frame.seq)
+
+    def _commit_error(self, plan: _Plan) -> ErrorFrame:
+        """The planned error frame: counters (retransmission or drop), occupancy, the record."""
+        s = plan.start
+        sender, frame = plan.node, plan.frame
         err = plan.error_at
+        assert err is not None
         flag_end = err + ERROR_FLAG_BITS
         end = flag_end + ERROR_DELIMITER_BITS
         busy_until = end + IFS_BITS
@@ -521,5 +584,7 @@ class CanBusModel:
                           None if frame is None else frame.seq)
 
     def _drop_disturbances(self, before: int) -> None:
+        if not self._disturbances:
+            return
         i = bisect.bisect_left(self._disturbances, before)
         del self._disturbances[:i]

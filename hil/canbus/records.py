@@ -2,12 +2,16 @@
 
 All times are integer bit times since the bus model's origin (``_bits``); ``seq`` orders records of one
 bus totally (it increases with commit order, which is time order).
+
+The bus events (:class:`Transmission`, :class:`ErrorFrame`), one or more per frame on the bus, are named
+tuples: immutable like the frozen dataclasses of the rarer records, and about six times cheaper to make.
 """
 
 from __future__ import annotations
 
 from collections.abc import Hashable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from hil.canbus.confinement import ErrorState
 
@@ -15,8 +19,7 @@ from hil.canbus.confinement import ErrorState
 NodeName = Hashable
 
 
-@dataclass(frozen=True)
-class Transmission:
+class Transmission(NamedTuple):
     """A frame sent without error.
 
     ``start_bits`` is its SOF, ``end_bits`` the end of its EOF (when transmitter and receivers take it as
@@ -50,8 +53,7 @@ class Transmission:
         return self.start_bits - self.submit_bits
 
 
-@dataclass(frozen=True)
-class ErrorFrame:
+class ErrorFrame(NamedTuple):
     """An error on the bus: a destroyed frame (``sender`` set) or a disturbance of the idle bus.
 
     ``error_bits`` is the first bit of the error flag, ``end_bits`` the end of the error delimiter

@@ -5,7 +5,7 @@
 Runs ``python -m hil run`` in this process with wall-clock timers around
 
 * :meth:`hil.embedded_bus.EmbeddedBus.on_wake` (the model's wake-ups: due actions, commits,
-  deliveries, logging), with and without the firmwares' ``on_frame`` it calls;
+  deliveries to the firmwares' ``on_frame``, logging);
 * :meth:`hil.rig.Rig._emit` per frame (``_stamp`` builds the ``can.Message``, ``bus.send`` hands
   it to the model), and :meth:`hil.embedded_bus.ModelBus.send` alone.
 
@@ -22,7 +22,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from axis_fw.firmware import AxisFirmware
 from hil.cli import main as hil_main
 from hil.embedded_bus import EmbeddedBus, ModelBus
 from hil.rig import Rig
@@ -52,9 +51,9 @@ class _Timer:
 
 def measure(argv: list[str]) -> dict[str, float]:
     """Run ``hil run argv`` with the timers in place; the per-call costs [us] and totals [s]."""
-    wake, emit, send, on_frame = _Timer(), _Timer(), _Timer(), _Timer()
+    wake, emit, send = _Timer(), _Timer(), _Timer()
     frames_out = [0]
-    saved = (EmbeddedBus.on_wake, Rig._emit, ModelBus.send, AxisFirmware.on_frame)
+    saved = (EmbeddedBus.on_wake, Rig._emit, ModelBus.send)
     emit_timed = emit.wrap(Rig._emit)
 
     def emit_counted(self: Rig, axis: int, frames: Any) -> None:
@@ -64,25 +63,22 @@ def measure(argv: list[str]) -> dict[str, float]:
     EmbeddedBus.on_wake = wake.wrap(EmbeddedBus.on_wake)  # type: ignore[method-assign]
     Rig._emit = emit_counted  # type: ignore[method-assign]
     ModelBus.send = send.wrap(ModelBus.send)  # type: ignore[method-assign]
-    AxisFirmware.on_frame = on_frame.wrap(AxisFirmware.on_frame)  # type: ignore[method-assign]
     try:
         t0 = time.perf_counter()
         rc = hil_main(["run", *argv])
         wall_s = time.perf_counter() - t0
     finally:
-        EmbeddedBus.on_wake, Rig._emit, ModelBus.send, AxisFirmware.on_frame = saved  # type: ignore[method-assign]
+        EmbeddedBus.on_wake, Rig._emit, ModelBus.send = saved  # type: ignore[method-assign]
     if rc:
         raise SystemExit(rc)
-    bus_s = wake.total_s - on_frame.total_s
     return {
         "wall_s": wall_s,
         "on_wake_calls": wake.calls,
         "on_wake_total_s": wake.total_s,
         "on_wake_us": wake.total_s / wake.calls * 1e6,
-        "on_wake_without_on_frame_us": bus_s / wake.calls * 1e6,
-        "on_frame_total_s": on_frame.total_s,
         "frames_out": frames_out[0],
         "emit_total_s": emit.total_s,
+        "emit_us_per_call": emit.total_s / max(1, emit.calls) * 1e6,
         "emit_us_per_frame": emit.total_s / max(1, frames_out[0]) * 1e6,
         "send_us": send.total_s / max(1, send.calls) * 1e6,
     }

@@ -164,7 +164,10 @@ class EmbeddedBus:
         t_bits = self._tick_to_bits_ceil(tick)
         q = self._fifo.get(node)
         if q is None:
-            self.model.submit(node, t_bits, can_id, data, **flags)
+            if flags:
+                self.model.submit(node, t_bits, can_id, data, **flags)
+            else:  # the usual frame: no keyword arguments to build
+                self.model.submit(node, t_bits, can_id, data)
         else:
             q.append((t_bits, can_id, data, flags))
             if len(q) == 1:
@@ -196,33 +199,26 @@ class EmbeddedBus:
             _, _, action = heapq.heappop(actions)
             action(now)
         model = self.model
-        limit = max(model.now, model.timebase.tick_to_bits_floor(now))
-        last = -1
-        while True:  # event by event: a FIFO's next frame enters at the end of the one before
-            t = model.next_event_time()
-            if t is None or t > limit or t <= last:
-                break
-            last = t
-            self._handle(model.run_events_until(max(t, model.now)))
-        self._handle(model.run_events_until(limit))
+        # event by event: a FIFO's next frame enters at the end of the one before
+        model.run_each_event(max(model.now, model.timebase.tick_to_bits_floor(now)), self._handle)
         self._rewake()
 
-    def _handle(self, events: list[BusEvent]) -> None:
-        fifo = self._fifo
-        for ev in events:
-            if isinstance(ev, Transmission):
-                self._deliver(ev)
-                done = True
-            else:
-                self.error_frames += 1
-                done = ev.frame_seq is not None and not ev.retransmit  # one-shot: dropped
-            q = fifo.get(ev.sender) if done else None
+    def _handle(self, ev: BusEvent) -> None:
+        """One bus event, the model at its instant: deliver a good frame, start the next frame of the
+        sender's FIFO when this one is done with, tell the observers."""
+        if isinstance(ev, Transmission):
+            self._deliver(ev)
+            done = True
+        else:
+            self.error_frames += 1
+            done = ev.frame_seq is not None and not ev.retransmit  # one-shot: dropped
+        q = self._fifo.get(ev.sender) if done else None
+        if q:
+            q.popleft()
             if q:
-                q.popleft()
-                if q:
-                    self._start_head(ev.sender, self.model.now)
-            for obs in self.observers:
-                obs(ev)
+                self._start_head(ev.sender, self.model.now)
+        for obs in self.observers:
+            obs(ev)
 
     def _deliver(self, tx: Transmission) -> None:
         """A good frame: to the log, the other axes, and the master's inbox (as a ``can.Message``

@@ -23,24 +23,31 @@ submission = st.tuples(st.sampled_from(NODES), st.integers(0, 1500), st.integers
 Sub = tuple[int, int, int, bytes, bool]
 
 
-def upfront(subs: list[Sub], disturbances: list[int], corrupt: int) -> list[BusEvent]:
-    """The reference: every submission and disturbance known before the bus runs."""
+def new_bus(disturbances: list[int], corrupt: int, passive: set[int]) -> CanBusModel:
+    """A bus with disturbances, corrupted transmissions and error-passive nodes (which wait 8 bit
+    times after each of their frames: suspend transmission)."""
     bus = CanBusModel(NODES)
     bus.corrupt_next(count=corrupt)
     for d in disturbances:
         bus.error_frame_at(d)
+    for node in sorted(passive):
+        bus.set_counters(node, 130, 0)
+    return bus
+
+
+def upfront(subs: list[Sub], disturbances: list[int], corrupt: int, passive: set[int]) -> list[BusEvent]:
+    """The reference: every submission and disturbance known before the bus runs."""
+    bus = new_bus(disturbances, corrupt, passive)
     for node, t, can_id, data, ext in subs:
         bus.submit(node, t, can_id, data, extended=ext)
     return bus.run_events_until(100_000)
 
 
-def as_they_come(subs: list[Sub], disturbances: list[int], corrupt: int) -> list[BusEvent]:
+def as_they_come(subs: list[Sub], disturbances: list[int], corrupt: int,
+                 passive: set[int]) -> list[BusEvent]:
     """The same traffic in lockstep: the bus runs up to each submission, is asked for its next event
     (so that it holds a plan), then gets the frame."""
-    bus = CanBusModel(NODES)
-    bus.corrupt_next(count=corrupt)
-    for d in disturbances:
-        bus.error_frame_at(d)
+    bus = new_bus(disturbances, corrupt, passive)
     events: list[BusEvent] = []
     for node, t, can_id, data, ext in sorted(subs, key=lambda s: s[1]):
         events += bus.run_events_until(t)
@@ -50,15 +57,16 @@ def as_they_come(subs: list[Sub], disturbances: list[int], corrupt: int) -> list
     return events + bus.run_events_until(100_000)
 
 
-@settings(max_examples=150, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(st.lists(submission, max_size=20), st.lists(st.integers(0, 3000), max_size=3),
-       st.integers(0, 3))
+       st.integers(0, 3), st.sets(st.sampled_from(NODES)))
 def test_lockstep_submissions_equal_upfront(subs: list[Sub], disturbances: list[int],
-                                            corrupt: int) -> None:
+                                            corrupt: int, passive: set[int]) -> None:
     """Frames submitted one by one, the bus holding a plan each time, give the events of the bus
     that knew them all: same winners, instants, errors and retransmissions."""
     subs = sorted(subs, key=lambda s: s[1])  # the same call order for equal instants
-    assert as_they_come(subs, disturbances, corrupt) == upfront(subs, disturbances, corrupt)
+    assert (as_they_come(subs, disturbances, corrupt, passive)
+            == upfront(subs, disturbances, corrupt, passive))
 
 
 def test_same_instant_contender_takes_part() -> None:
@@ -70,6 +78,24 @@ def test_same_instant_contender_takes_part() -> None:
     bus.submit(2, 100, 0x100, b"\x02")
     txs = bus.run_until(10_000)
     assert [(t.can_id, t.start_bits) for t in txs] == [(0x100, 100), (0x200, txs[0].busy_until_bits)]
+
+
+def test_suspended_node_waits_out_the_arbitration() -> None:
+    """Hand case: error-passive node 1 sends a frame; node 2 queues 0x200 when the bus goes idle (the
+    bus plans it); node 1 queues 0x001 at that same bit, but is suspended 8 bit times after its own
+    frame: 0x200 goes first although 0x001 has the higher priority."""
+    bus = CanBusModel(NODES)
+    bus.set_counters(1, 130, 0)
+    bus.submit(1, 0, 0x300, b"")
+    end = bus.next_event_time()
+    assert end is not None
+    (first,) = bus.run_until(end)
+    idle = first.busy_until_bits
+    bus.submit(2, idle, 0x200, b"")
+    assert bus.next_event_time() is not None
+    bus.submit(1, idle, 0x001, b"")
+    txs = bus.run_until(10_000)
+    assert [(t.can_id, t.start_bits) for t in txs] == [(0x200, idle), (0x001, txs[0].busy_until_bits)]
 
 
 def test_later_submission_keeps_the_frame_on_the_bus() -> None:

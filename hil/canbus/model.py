@@ -55,7 +55,7 @@ from __future__ import annotations
 
 import bisect
 from collections import deque
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -138,6 +138,7 @@ class _Plan(NamedTuple):
     receivers: tuple[_Node, ...]
     corrupt_from: _Node | None  # whose corruption spec is consumed (None: the bus-wide one), if kind crc/bit
     recoveries: tuple[_Node, ...]
+    commit_tick: int  # the MSRC tick of commit_at (first tick boundary at or after it)
 
 
 class CanBusModel:
@@ -150,6 +151,7 @@ class CanBusModel:
     def __init__(self, nodes: Iterable[NodeName] = (), *, timebase: TimeBase | None = None,
                  rec_after_passive: int = 127, history: int = 1 << 16) -> None:
         self.timebase = timebase if timebase is not None else TimeBase()
+        self._bits_to_tick_ceil = self.timebase.bits_to_tick_ceil
         self.rec_after_passive = rec_after_passive
         self._nodes: dict[NodeName, _Node] = {}
         self._bus_off: dict[NodeName, _Node] = {}
@@ -213,9 +215,10 @@ class CanBusModel:
         code = (0 if dlc is None else dlc) if remote else len(data)
         self._frame_seq += 1
         key = arbitration_key(can_id, extended=extended, remote=remote)
-        n.pending.append(_Frame(self._frame_seq, t_bits, key, can_id, data, extended, remote, code,
-                                n.one_shot if one_shot is None else one_shot, length))
-        self._invalidate_for_submission(t_bits)
+        frame = _Frame(self._frame_seq, t_bits, key, can_id, data, extended, remote, code,
+                       n.one_shot if one_shot is None else one_shot, length)
+        n.pending.append(frame)
+        self._replan_for_submission(n, frame)
         return self._frame_seq
 
     def submit_at_tick(self, node: NodeName, tick: int, can_id: int, data: bytes = b"", *,
@@ -318,8 +321,11 @@ class CanBusModel:
 
     def next_event_tick(self) -> int | None:
         """:meth:`next_event_time` as the MSRC tick of delivery (first tick boundary at or after it)."""
+        if not self._bus_off:
+            plan = self._plan_cache if self._plan_valid else self._plan()
+            return None if plan is None else plan.commit_tick
         t = self.next_event_time()
-        return None if t is None else self.timebase.bits_to_tick_ceil(t)
+        return None if t is None else self._bits_to_tick_ceil(t)
 
     def run_events_until(self, t_bits: int) -> list[BusEvent]:
         """Advance to ``t_bits``; return the frames and error frames committed on the way, in time order.
@@ -330,13 +336,34 @@ class CanBusModel:
             raise ValueError(f"cannot run back to {t_bits} bits (now = {self._now})")
         out: list[BusEvent] = []
         while True:
-            plan = self._plan()
+            plan = self._plan_cache if self._plan_valid else self._plan()
             if plan is None or plan.commit_at > t_bits:
-                self._commit_recoveries(t_bits if plan is None else min(t_bits, plan.start))
+                if self._bus_off:
+                    self._commit_recoveries(t_bits if plan is None else min(t_bits, plan.start))
                 break
             out.append(self._commit(plan))
         self._now = t_bits
         return out
+
+    def run_each_event(self, t_bits: int, each: Callable[[BusEvent], None]) -> None:
+        """Advance to ``t_bits`` one event at a time: to the instant of the next one (:meth:`next_event_time`,
+        a bus-off recovery included), then ``each(event)`` for what was committed, with :attr:`now` at that
+        instant, so that ``each`` may submit a frame that takes part in the next arbitration (a FIFO's next
+        frame); then to ``t_bits`` (:meth:`run_events_until`, ``each`` for anything committed on the way)."""
+        last = -1
+        while True:
+            if self._bus_off:
+                t = self.next_event_time()
+            else:
+                plan = self._plan_cache if self._plan_valid else self._plan()
+                t = None if plan is None else plan.commit_at
+            if t is None or t > t_bits or t <= last:
+                break
+            last = t
+            for ev in self.run_events_until(max(t, self._now)):
+                each(ev)
+        for ev in self.run_events_until(t_bits):
+            each(ev)
 
     def run_until(self, t_bits: int) -> list[Transmission]:
         """Advance to ``t_bits``; return the good frames completed (``end_bits <= t_bits``), in order."""
@@ -356,13 +383,23 @@ class CanBusModel:
     def _invalidate(self) -> None:
         self._plan_valid = False
 
-    def _invalidate_for_submission(self, t_bits: int) -> None:
-        """A frame was queued at ``t_bits``. A plan whose SOF is before it stays exact: the frame
-        cannot take part in that arbitration, and nothing else in the plan depends on it (every
-        node's first possible start stays after the planned one or is unchanged)."""
+    def _replan_for_submission(self, n: _Node, frame: _Frame) -> None:
+        """``frame`` was queued at ``n``: keep the plan where the frame cannot change it.
+
+        A frame queued after the planned SOF cannot take part in that arbitration; one queued at the
+        SOF of a planned frame cannot move the SOF (its node's first possible start is not earlier),
+        and takes part only if its node may start there, when it either loses (the plan stands) or
+        wins (the same SOF, receivers and disturbance, with this frame). Otherwise: plan afresh.
+        """
         plan = self._plan_cache
-        if not (self._plan_valid and plan is not None and t_bits > plan.start):
+        t = frame.submit_bits
+        if not self._plan_valid or plan is None or t < plan.start or (t == plan.start and plan.frame is None):
             self._plan_valid = False
+        elif t == plan.start and self._ready_time(n) == t:
+            best = plan.frame
+            if (frame.key, t, frame.seq) < (best.key, best.submit_bits, best.seq):
+                d = self._disturbances[0] if self._disturbances else None
+                self._plan_cache = self._frame_plan(t, n, frame, plan.recoveries, d)
 
     def _bus_off_nodes(self) -> list[_Node]:
         return list(self._bus_off.values()) if self._bus_off else []
@@ -396,7 +433,8 @@ class CanBusModel:
         d = self._disturbances[0] if self._disturbances else None
         if d is not None and (s is None or d < s):
             rec = tuple(n for r, n in recoveries if r <= d) if recoveries else ()
-            return _Plan(d, d + 1, None, None, d + 1, "idle", self._receivers(None, rec), None, rec)
+            return _Plan(d, d + 1, None, None, d + 1, "idle", self._receivers(None, rec), None, rec,
+                         self._bits_to_tick_ceil(d + 1))
         if s is None:
             return None
         frame, sender = self._arbitrate(s, ready)
@@ -406,20 +444,23 @@ class CanBusModel:
     def _ready(self) -> tuple[int | None, list[tuple[int, _Node]]]:
         """Each node with a frame waiting and the first instant it may start: bus idle, its suspend or
         bus-off recovery end, its earliest submission [bit times]; and the earliest (None: no frame)."""
-        idle = self._idle_from
         ready: list[tuple[int, _Node]] = []
         s: int | None = None
         for n in self._nodes.values():
-            pending = n.pending
-            if not pending:
-                continue
-            floor = self._recovery_time(n) if n.counters.state is ErrorState.BUS_OFF else n.suspend_until
-            first = pending[0].submit_bits if len(pending) == 1 else min(f.submit_bits for f in pending)
-            t = max(idle, floor, first)
-            ready.append((t, n))
-            if s is None or t < s:
-                s = t
+            if n.pending:
+                t = self._ready_time(n)
+                ready.append((t, n))
+                if s is None or t < s:
+                    s = t
         return s, ready
+
+    def _ready_time(self, n: _Node) -> int:
+        """The first instant node ``n``, with a frame waiting, may start: bus idle, its suspend or
+        bus-off recovery end, its earliest submission [bit times]."""
+        pending = n.pending
+        floor = self._recovery_time(n) if n.counters.state is ErrorState.BUS_OFF else n.suspend_until
+        first = pending[0].submit_bits if len(pending) == 1 else min(f.submit_bits for f in pending)
+        return max(self._idle_from, floor, first)
 
     def _recoveries(self) -> list[tuple[int, _Node]]:
         """The bus-off nodes, in attachment order, with their recovery time on a quiet bus [bit times]."""
@@ -476,11 +517,10 @@ class CanBusModel:
         if not receivers and (error_at is None or s + length + 2 < error_at):
             error_at, kind, corrupt_from = s + length + 2, "ack", None
         commit = end if error_at is None else error_at
-        return _Plan(s, commit, sender, frame, error_at, kind, receivers, corrupt_from, rec)
+        return _Plan(s, commit, sender, frame, error_at, kind, receivers, corrupt_from, rec,
+                     self._bits_to_tick_ceil(commit))
 
     def _commit_recoveries(self, limit: int) -> None:
-        if not self._bus_off:
-            return
         for n in self._bus_off_nodes():
             r = self._recovery_time(n)
             if r <= limit:
@@ -494,8 +534,6 @@ class CanBusModel:
 
     def _break_recessive_run(self, t: int, recovered: tuple[_Node, ...]) -> None:
         """SOF (or a disturbance) at ``t``: recoveries due before it, then count the run for the rest."""
-        if not (recovered or self._bus_off):
-            return
         for n in recovered:
             self._recover(n, self._recovery_time(n))
         for n in self._bus_off_nodes():
@@ -504,8 +542,9 @@ class CanBusModel:
                 n.boff_seen += (t - a) // RECOVERY_SEQUENCE_BITS
 
     def _commit(self, plan: _Plan) -> BusEvent:
-        self._break_recessive_run(plan.start, plan.recoveries)
-        self._invalidate()
+        if plan.recoveries or self._bus_off:
+            self._break_recessive_run(plan.start, plan.recoveries)
+        self._plan_valid = False
         return self._commit_frame(plan) if plan.error_at is None else self._commit_error(plan)
 
     def _commit_frame(self, plan: _Plan) -> Transmission:
@@ -513,11 +552,13 @@ class CanBusModel:
         s = plan.start
         sender, frame = plan.node, plan.frame
         assert sender is not None and frame is not None
-        end = s + frame.stuffed_bits + TAIL_BITS
+        stuffed = frame.stuffed_bits
+        end = s + stuffed + TAIL_BITS
         busy_until = end + IFS_BITS
         frame.attempts += 1
         sender.pending.remove(frame)
-        change = sender.counters.transmit_ok()
+        counters = sender.counters
+        change = counters.transmit_ok()
         if change is not None:
             self._record(end, sender, change, "transmitted")
         sender.sent += 1
@@ -528,17 +569,18 @@ class CanBusModel:
             r.received += 1
         self._run_start = end - _FRAME_RECESSIVE_TAIL
         self._idle_from = busy_until
-        if sender.counters.state is ErrorState.PASSIVE:
+        if counters.state is ErrorState.PASSIVE:
             sender.suspend_until = busy_until + SUSPEND_BITS
         self._frames += 1
         self._frame_busy += busy_until - s
-        self._stuff_bits += frame.stuffed_bits - (54 if frame.extended else 34) - 8 * len(frame.data)
+        self._stuff_bits += stuffed - (54 if frame.extended else 34) - 8 * len(frame.data)
         self._intervals.append((s, busy_until))
-        self._drop_disturbances(busy_until)
+        if self._disturbances:
+            self._drop_disturbances(busy_until)
         self._seq += 1
         return Transmission(self._seq, sender.name, frame.can_id, frame.data, frame.extended,
                             frame.remote, frame.dlc, frame.submit_bits, s, end, busy_until,
-                            self.timebase.bits_to_tick_ceil(end), frame.attempts, frame.seq)
+                            plan.commit_tick, frame.attempts, frame.seq)
 
     def _commit_error(self, plan: _Plan) -> ErrorFrame:
         """The planned error frame: counters (retransmission or drop), occupancy, the record."""
@@ -584,7 +626,5 @@ class CanBusModel:
                           None if frame is None else frame.seq)
 
     def _drop_disturbances(self, before: int) -> None:
-        if not self._disturbances:
-            return
         i = bisect.bisect_left(self._disturbances, before)
         del self._disturbances[:i]

@@ -28,7 +28,8 @@ look-up; a new one costs one pass over its bytes for the CRC and one for the stu
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import lru_cache, reduce
+from operator import getitem, xor
 
 #: CRC-15 generator polynomial, x^15 term implied.
 CRC15_POLY: int = 0x4599
@@ -58,6 +59,23 @@ def _crc_table() -> tuple[int, ...]:
 
 
 _CRC_TABLE = _crc_table()
+
+
+def _crc_tables_by_position() -> tuple[tuple[int, ...], ...]:
+    """``t[k][b]``: the CRC-15 of byte ``b`` followed by ``k`` zero bytes (k = 0..7).
+
+    The CRC (initial value 0, no final XOR) is linear: a message's CRC is the XOR of its bytes'
+    contributions at their positions, so a data field's CRC is ``reduce(xor, map(...))`` in C.
+    """
+    tables = [_CRC_TABLE]
+    for _ in range(MAX_DATA - 1):
+        tables.append(tuple(((c << 8) & 0x7FFF) ^ _CRC_TABLE[(c >> 7) & 0xFF] for c in tables[-1]))
+    return tuple(tables)
+
+
+_CRC_AT = _crc_tables_by_position()
+#: for ``n`` data bytes, the table of each byte's position, first byte first
+_CRC_DATA = tuple(tuple(reversed(_CRC_AT[:n])) for n in range(MAX_DATA + 1))
 
 
 def crc15_int(value: int, nbits: int) -> int:
@@ -102,19 +120,21 @@ def _validate(can_id: int, data: bytes, extended: bool, remote: bool, dlc: int |
     return code
 
 
-def _unstuffed_int(can_id: int, data: bytes, extended: bool, remote: bool,
-                   dlc: int | None) -> tuple[int, int]:
-    """SOF .. end of data as an integer and its length [bits]."""
-    code = _validate(can_id, data, extended, remote, dlc)
+def _head_int(can_id: int, extended: bool, remote: bool, code: int) -> tuple[int, int]:
+    """SOF .. DLC as an integer and its length [bits]."""
     rtr = 1 if remote else 0
     if extended:
         # SOF 0, base(11), SRR 1, IDE 1, ext(18), RTR, r1 0, r0 0, DLC(4)
         head = (((((can_id >> 18) << 2) | 0b11) << 18 | (can_id & 0x3FFFF)) << 3 | rtr << 2) << 4 | code
-        head_bits = 1 + 11 + 2 + 18 + 3 + 4
-    else:
-        # SOF 0, id(11), RTR, IDE 0, r0 0, DLC(4)
-        head = ((can_id << 3) | (rtr << 2)) << 4 | code
-        head_bits = 1 + 11 + 3 + 4
+        return head, 1 + 11 + 2 + 18 + 3 + 4
+    # SOF 0, id(11), RTR, IDE 0, r0 0, DLC(4)
+    return ((can_id << 3) | (rtr << 2)) << 4 | code, 1 + 11 + 3 + 4
+
+
+def _unstuffed_int(can_id: int, data: bytes, extended: bool, remote: bool,
+                   dlc: int | None) -> tuple[int, int]:
+    """SOF .. end of data as an integer and its length [bits]."""
+    head, head_bits = _head_int(can_id, extended, remote, _validate(can_id, data, extended, remote, dlc))
     n = 8 * len(data)
     return (head << n) | int.from_bytes(data, "big"), head_bits + n
 
@@ -163,37 +183,41 @@ def _stuff_run(state: int, value: int, nbits: int) -> tuple[int, int]:
     return 8 * bit + run, count
 
 
-def _stuff_tables() -> tuple[tuple[int, ...], tuple[tuple[int, ...], ...]]:
-    """The automaton 8 bits at a time, entries ``new state << 2 | stuff bits`` (at most 2 per byte).
-
-    ``step[state << 8 | byte]`` from any state (0..12); ``head[k][chunk]`` for the first ``k`` bits
-    (1..8) of a sequence, from the start state 0.
-    """
-    def entry(state: int, value: int, nbits: int) -> int:
-        new, count = _stuff_run(state, value, nbits)
-        return new << 2 | count
-
-    step = tuple(entry(state, byte, 8) for state in range(13) for byte in range(256))
-    head = ((),) + tuple(tuple(entry(0, v, k) for v in range(1 << k)) for k in range(1, 9))
-    return step, head
+@lru_cache(maxsize=8)
+def _chunk_table(k: int) -> tuple[int, ...]:
+    """The automaton ``k`` bits (1..8) at a time: ``table[state << k | chunk]`` from any state (0..12)
+    = ``new state << 2 | stuff bits`` (at most 2 in 8 bits). Built on first use of each ``k``."""
+    out = []
+    for state in range(13):
+        for chunk in range(1 << k):
+            new, count = _stuff_run(state, chunk, k)
+            out.append(new << 2 | count)
+    return tuple(out)
 
 
-_STUFF_STEP, _STUFF_HEAD = _stuff_tables()
+_STUFF_STEP = _chunk_table(8)
 
 
-def stuff_count_int(value: int, nbits: int) -> int:
-    """Number of stuff bits :func:`stuff` would insert into the ``nbits``-bit sequence ``value`` (first
-    bit = most significant; leading zeros count), a byte at a time through a table of the automaton."""
-    if nbits <= 0:
-        return 0
+def _stuff_feed(state: int, value: int, nbits: int) -> tuple[int, int]:
+    """Feed the ``nbits``-bit sequence ``value`` (first bit = most significant, leading zeros count;
+    ``nbits >= 1``) to the stuffing automaton in ``state``, a byte at a time through the tables.
+
+    Returns the state after it and the number of stuff bits inserted."""
     chunks = value.to_bytes((nbits + 7) // 8, "big")
-    e = _STUFF_HEAD[nbits % 8 or 8][chunks[0]]
+    k = nbits % 8 or 8
+    e = _chunk_table(k)[state << k | chunks[0]]
     count = e & 3
     step = _STUFF_STEP
     for byte in chunks[1:]:
         e = step[(e >> 2) << 8 | byte]
         count += e & 3
-    return count
+    return e >> 2, count
+
+
+def stuff_count_int(value: int, nbits: int) -> int:
+    """Number of stuff bits :func:`stuff` would insert into the ``nbits``-bit sequence ``value`` (first
+    bit = most significant; leading zeros count)."""
+    return _stuff_feed(0, value, nbits)[1] if nbits > 0 else 0
 
 
 def stuff_count(bits: str) -> int:
@@ -214,13 +238,31 @@ def frame_bitstring(can_id: int, data: bytes = b"", *, extended: bool = False, r
     return stuffed_region(can_id, data, extended=extended, remote=remote, dlc=dlc) + "1" + "0" + "1" + "1" * 7
 
 
+@lru_cache(maxsize=4096)
+def _frame_head(can_id: int, extended: bool, remote: bool, code: int, n_bytes: int) -> tuple[int, int, int, int]:
+    """SOF .. DLC of a frame with ``n_bytes`` data bytes: its length [bits], the CRC-15 of it followed by
+    ``n_bytes`` zero bytes (to XOR with the data field's), and the stuffing automaton's state and stuff
+    bits after it. Cached per identifier and DLC (a bounded cache)."""
+    head, head_bits = _head_int(can_id, extended, remote, code)
+    crc = crc15_int(head << 8 * n_bytes, head_bits + 8 * n_bytes)
+    state, count = _stuff_feed(0, head, head_bits)
+    return head_bits, crc, state, count
+
+
 @lru_cache(maxsize=8192)
 def stuffed_len_cached(can_id: int, data: bytes, extended: bool, remote: bool, dlc: int | None) -> int:
     """:func:`stuffed_len` with every argument positional and ``data`` as ``bytes`` (the bus model's
-    per-frame call: one look-up in a bounded cache of the last 8192 frame contents) [bit times]."""
-    value, nbits = _unstuffed_int(can_id, data, extended, remote, dlc)
-    whole = (value << 15) | crc15_int(value, nbits)
-    return nbits + 15 + stuff_count_int(whole, nbits + 15)
+    per-frame call: one look-up in a bounded cache of the last 8192 frame contents) [bit times].
+
+    A new content: the header's part from :func:`_frame_head`, then the data bytes' CRC
+    contributions, then the data field and CRC sequence through the stuffing automaton."""
+    code = _validate(can_id, data, extended, remote, dlc)
+    n = len(data)
+    head_bits, crc, state, count = _frame_head(can_id, extended, remote, code, n)
+    if n:
+        crc ^= reduce(xor, map(getitem, _CRC_DATA[n], data))
+    _, tail = _stuff_feed(state, int.from_bytes(data, "big") << 15 | crc, 8 * n + 15)
+    return head_bits + 8 * n + 15 + count + tail
 
 
 def stuffed_len(can_id: int, data: bytes = b"", *, extended: bool = False, remote: bool = False,

@@ -88,7 +88,7 @@ def replay(trace: list[Entry]) -> tuple[float, int]:
     t0 = time.process_time()
     for tick, ep, msg in msgs:
         rig.now = tick
-        if ep is None:
+        if ep is None or msg is None:
             bus.on_wake(tick)
         else:
             ep.send(msg)

@@ -239,7 +239,8 @@ def frame_bitstring(can_id: int, data: bytes = b"", *, extended: bool = False, r
 
 
 @lru_cache(maxsize=4096)
-def _frame_head(can_id: int, extended: bool, remote: bool, code: int, n_bytes: int) -> tuple[int, int, int, int]:
+def _frame_head(can_id: int, extended: bool, remote: bool, code: int,
+                n_bytes: int) -> tuple[int, int, int, int]:
     """SOF .. DLC of a frame with ``n_bytes`` data bytes: its length [bits], the CRC-15 of it followed by
     ``n_bytes`` zero bytes (to XOR with the data field's), and the stuffing automaton's state and stuff
     bits after it. Cached per identifier and DLC (a bounded cache)."""

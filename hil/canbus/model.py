@@ -397,6 +397,7 @@ class CanBusModel:
             self._plan_valid = False
         elif t == plan.start and self._ready_time(n) == t:
             best = plan.frame
+            assert best is not None  # a frame's plan (checked above)
             if (frame.key, t, frame.seq) < (best.key, best.submit_bits, best.seq):
                 d = self._disturbances[0] if self._disturbances else None
                 self._plan_cache = self._frame_plan(t, n, frame, plan.recoveries, d)
@@ -428,6 +429,8 @@ class CanBusModel:
         return self._plan_cache
 
     def _make_plan(self) -> _Plan | None:
+        """The next event from scratch: a disturbance of the idle bus, the winner of the next
+        arbitration and its outcome, or None (nothing waits, nothing is injected)."""
         s, ready = self._ready()
         recoveries = self._recoveries() if self._bus_off else []
         d = self._disturbances[0] if self._disturbances else None
@@ -542,6 +545,7 @@ class CanBusModel:
                 n.boff_seen += (t - a) // RECOVERY_SEQUENCE_BITS
 
     def _commit(self, plan: _Plan) -> BusEvent:
+        """Make ``plan`` happen: the recessive run it ends, then the frame or the error frame."""
         if plan.recoveries or self._bus_off:
             self._break_recessive_run(plan.start, plan.recoveries)
         self._plan_valid = False

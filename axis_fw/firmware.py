@@ -31,7 +31,7 @@ from axis_fw.objects import ObjectStore
 from axis_fw.parameters import install_hooks, write_factory_values
 from axis_fw.schedule import SLICE_TABLE
 from axis_fw.sdo_server import SdoServer
-from axis_fw.submodulation import D_ZERO
+from axis_fw.submodulation import D_ZERO, SMPV_TABLE
 from protocol import messages as m
 from protocol.cia402 import DriveState
 from protocol.dictionary import Ix
@@ -42,7 +42,7 @@ from protocol.states import NmtState
 #: ReadResolver readings per cycle (resolver read buffer size).
 RRB_SIZE: int = 4
 
-_ZERO_SET = (D_ZERO >> 3,) * 8
+_ZERO_SET = SMPV_TABLE[D_ZERO]  #: 0 V on every SMPV (Table 5.2: 1024 >> 3, no residual)
 
 
 class AxisFirmware:

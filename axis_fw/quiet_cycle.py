@@ -71,6 +71,13 @@ SINE_ARRAY: Any = np.array(SINE_QUARTER, dtype=np.int64)
 _CAL_ANGLES = np.array(CAL_ANGLES, dtype=np.int64)
 _CAL_LAST = len(CAL_ANGLES) - 1
 _CODE_OF = {t: d for d, t in enumerate(SMPV_TABLE)}  # SMPV set -> its 11-bit code
+_CODE_OF_ID = {id(t): d for d, t in enumerate(SMPV_TABLE)}  # the same by identity (no hashing)
+
+
+def _code_of(smpvs: tuple[int, ...]) -> int:
+    """The 11-bit code of an SMPV set (the buffers hold ``SMPV_TABLE``'s own tuples or equal ones)."""
+    d = _CODE_OF_ID.get(id(smpvs))
+    return _CODE_OF[smpvs] if d is None else d
 _TWO_PI = 2.0 * math.pi
 _NEVER = sys.maxsize // 4
 
@@ -326,14 +333,20 @@ def quiet_limit(fw: AxisFirmware) -> int:
     reads them (GetData for SYNC, DEMAND and MOVE; GetMode for NMT, CONTROL, SDO), a FEEDBACK owed
     at SendData, a segmented SDO transfer at GetMode; and the firmware's timers: the next
     heartbeat (SendData), the master's heartbeat timeout and the demand timeout (GetMode)."""
-    from axis_fw import batch
-    if fw.tx or not batch.can_batch(fw, fw.tc) or _kind(fw) < 0:
+    tc = fw.tc
+    mail = fw.mail
+    if (mail.fast and tc in GET_DATA_SLICES or mail.slow and tc in GET_MODE_SLICES
+            or fw._sync_pending is not None and tc in SEND_DATA_SLICES):
+        return fw.now  # the next slice's task has work (the most frequent case: checked first)
+    b = fw.board
+    if (fw.tx or fw._stall_ticks or b.watchdog_tripped or b.watchdog_count <= 1 or fw.dangerflag
+            or b.external_shutdown or _kind(fw) < 0):  # batch.can_batch, and what _kind refuses
         return -1
     d = fw.drive
     last = _NEVER
-    if fw.mail.fast:
+    if mail.fast:
         last = _before(fw, GET_DATA_SLICES)
-    if fw.mail.slow or fw.sdo.busy:
+    if mail.slow or fw.sdo.busy:
         last = min(last, _before(fw, GET_MODE_SLICES))
     if fw._sync_pending is not None:
         last = min(last, _before(fw, SEND_DATA_SLICES))
@@ -362,8 +375,8 @@ def pack(fw: AxisFirmware) -> tuple[Any, Any]:
         fw.board.outputs_enabled, fw.cyclic.voltage, fw.demand_request, fw.demand_applied,
         fw.limit_active, fw.demand_clipped, fw.dangerflag, fw.following_error, fw._following_since,
         cyc is not None, mot.start_tick,
-        _CODE_OF[front[0]], _CODE_OF[front[1]], _CODE_OF[front[2]],
-        _CODE_OF[back[0]], _CODE_OF[back[1]], _CODE_OF[back[2]],
+        _code_of(front[0]), _code_of(front[1]), _code_of(front[2]),
+        _code_of(back[0]), _code_of(back[1]), _code_of(back[2]),
         cfg.demand_limit, cfg.soft_min, cfg.soft_max, cfg.danger_margin, cfg.rot_offset,
         cfg.following_window, cfg.following_timeout, cfg.cal_demand,
         cal.step if cal else 0, cal.cycles if cal else 0, cal._window_ref if cal else 0,

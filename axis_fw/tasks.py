@@ -11,7 +11,7 @@ from axis_fw import pdo, reactions
 from axis_fw.commutation import field_angle
 from axis_fw.commutation import phase_demands as commutate
 from axis_fw.sdo_server import SdoServer
-from axis_fw.submodulation import D_ZERO, smpvs
+from axis_fw.submodulation import D_ZERO, SMPV_TABLE, smpvs
 from protocol import messages as m
 from protocol.cia402 import DriveState, Mode, PowerStage
 from protocol.dictionary import Ix
@@ -23,7 +23,7 @@ from protocol.timing import TICK_HZ
 if TYPE_CHECKING:
     from axis_fw.firmware import AxisFirmware
 
-_ZERO_SET = (D_ZERO >> 3,) * 8
+_ZERO_SET = SMPV_TABLE[D_ZERO]  #: 0 V on every SMPV (Table 5.2: 1024 >> 3, no residual)
 S = DriveState
 _DRIVE = PowerStage.DRIVE
 

@@ -137,11 +137,11 @@ def _averaged(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, foff: float
 @njit
 def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: float,
             foff_cycle: float, t: Any, fi0: Any, ff0: Any, fi1: Any, ff1: Any, noise0: Any,
-            noise1: Any, ni: Any, amp: Any, smpv: Any, sine: Any, stops: Any, hits: Any) -> int:
+            noise1: Any, io: Any, amp: Any, smpv: Any, sine: Any, stops: Any) -> int:
     """Up to ``n_max`` quiet slices of both axes (in step); returns how many ran. ``t`` = [plant
-    time s], ``ni`` = each resolver's next noise index, ``amp`` = each resolver's noise amplitude
-    (0: none), ``stops`` = (A1 low, A1 high, q2 low, q2 high) [rad], ``hits`` = [contacts, in a
-    stop now].
+    time s], ``io`` = [each resolver's next noise index (2), hard-stop contacts, in a stop now],
+    ``amp`` = each resolver's noise amplitude (0: none), ``stops`` = (A1 low, A1 high, q2 low,
+    q2 high) [rad].
 
     At the first even slice of a cycle in the run, the plant integrates every PWM interval of the
     cycle that ends in the run at once (their duties are the front buffer's, fixed until the next
@@ -160,7 +160,7 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
     while done < n_max:
         s = fi0[qc.TC]
         read = qc.is_read_slice(s)
-        if (read and ((amp[0] and ni[0] >= len(noise0)) or (amp[1] and ni[1] >= len(noise1)))
+        if (read and ((amp[0] and io[0] >= len(noise0)) or (amp[1] and io[1] >= len(noise1)))
                 or qc.refuses(fi0, ff0, s) or qc.refuses(fi1, ff1, s)):
             # a fresh noise block (drawn in Python, in the tick loop's order) or a slice the rig
             # runs itself: the plant goes back to the end of the intervals of the slices run
@@ -171,7 +171,7 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
                 _integrate(inductive, x, k, seq1, seq2, j_end - j_first, foff, pos, t)
             break
         if averaged and s == 0 and n_max - done >= 16 and (
-                (amp[0] and ni[0] + 4 > len(noise0)) or (amp[1] and ni[1] + 4 > len(noise1))
+                (amp[0] and io[0] + 4 > len(noise0)) or (amp[1] and io[1] + 4 > len(noise1))
                 or qc.refuses_in_cycle(fi0) or qc.refuses_in_cycle(fi1)):
             break
         r0 = 0
@@ -184,8 +184,8 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
                 i = 2 * ((s - 1) // 2 - j_first)
                 a0 = pos[i]
                 a1 = pos[i + 1]
-            r0 = _reading(a0, noise0, ni, amp, 0)
-            r1 = _reading(a1, noise1, ni, amp, 1)
+            r0 = _reading(a0, noise0, io, amp, 0)
+            r1 = _reading(a1, noise1, io, amp, 1)
         qc.run_slice(fi0, ff0, r0, sine)  # the tick loop: axis 0's slice, then axis 1's
         qc.run_slice(fi1, ff1, r1, sine)
         if not s & 1 and (done == 0 or s == 0 or s // 2 >= j_next):
@@ -207,9 +207,9 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
             a1 = x[0]
             a2 = x[1]
             inside = a1 < stops[0] or a1 > stops[1] or a2 - a1 < stops[2] or a2 - a1 > stops[3]
-            if inside and not hits[1]:
-                hits[0] += 1
-            hits[1] = 1 if inside else 0
+            if inside and not io[3]:
+                io[2] += 1
+            io[3] = 1 if inside else 0
             if fi0[qc.DANGER] or fi1[qc.DANGER]:
                 break  # Safety faults in the next slice
     return done
@@ -237,24 +237,27 @@ def run_quiet(rig: Rig, tick: int) -> int:
     res = plant.resolvers
     fi0, ff0 = qc.pack(fw0)
     fi1, ff1 = qc.pack(fw1)
-    ni = np.array([res[0]._i, res[1]._i], dtype=np.int64)
-    amp = np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64)
+    io = np.array([res[0]._i, res[1]._i, rig.hard_stop_contacts, rig._in_stop], dtype=np.int64)
     t = np.array([st.t_s])
-    hits = np.array([rig.hard_stop_contacts, rig._in_stop], dtype=np.int64)
-    inductive = plant.inductance
-    done = _slices(last - now, inductive, rig.fidelity == "reduced", st.x, plant._k_arr,
-                   plant._foff(_H_S) if inductive else 0.0,
-                   plant._foff(8 * _H_S) if inductive else 0.0, t,
-                   fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, ni, amp,
-                   qc.SMPV_ARRAY, qc.SINE_ARRAY, np.array(rig._stops), hits)
+    consts = rig._quiet_consts
+    if consts is None:  # what stays for the rig's life: noise amplitudes, stops, decay factors
+        inductive = plant.inductance
+        consts = rig._quiet_consts = (
+            inductive, rig.fidelity == "reduced",
+            plant._foff(_H_S) if inductive else 0.0, plant._foff(8 * _H_S) if inductive else 0.0,
+            np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64), np.array(rig._stops))
+    inductive, averaged, foff, foff_cycle, amp, stops = consts
+    done = _slices(last - now, inductive, averaged, st.x, plant._k_arr, foff, foff_cycle, t,
+                   fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, io, amp,
+                   qc.SMPV_ARRAY, qc.SINE_ARRAY, stops)
     if done == 0:
         return 0
     qc.unpack(fw0, fi0, ff0)
     qc.unpack(fw1, fi1, ff1)
-    res[0]._i, res[1]._i = (int(v) for v in ni)
+    res[0]._i, res[1]._i, contacts, in_stop = io.tolist()
     st.t_s = float(t[0])
-    rig.hard_stop_contacts = int(hits[0])
-    rig._in_stop = bool(hits[1])
+    rig.hard_stop_contacts = contacts
+    rig._in_stop = bool(in_stop)
     rig.now = now + done
     rig.slices_batched += done
     rig.quiet_slices += done

@@ -148,6 +148,7 @@ class Rig:
         #: run quiet slices compiled (:mod:`hil.quiet_run`): with a bus model (which delivers every
         #: frame at a wake-up) and the plant's compiled kernel
         self._quiet = batched and bus_model is not None and self.plant.jit
+        self._quiet_consts: tuple[Any, ...] | None = None  # hil.quiet_run's, made at its first run
         self._flush_tx()
 
     def _rdc_reader(self, axis: int) -> Callable[[], int]:

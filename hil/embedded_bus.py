@@ -201,6 +201,11 @@ class EmbeddedBus:
             return functools.partial(self.submit, bus.node)
         return None
 
+    def wake_delivers_only(self, tick: int) -> bool:
+        """The wake-up at ``tick`` [ticks] only completes frames (no action is due by then): what
+        it does to an axis is put a frame in a mailbox (``AxisFirmware.on_frame``)."""
+        return not self._actions or self._actions[0][0] > tick
+
     def reaches_axes(self) -> bool:
         """Something pending may reach an axis: a due action, a disturbance, or a frame queued by
         a node other than the axes (the master's, an extra node's). When not, every wake-up to

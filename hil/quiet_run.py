@@ -215,22 +215,34 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
     return done
 
 
+def _limit(rig: Rig, tick: int) -> tuple[int, bool]:
+    """The last tick the quiet slices may reach from ``rig.now`` [ticks], and whether what bounds
+    it is a wake-up of the bus model that only delivers frames (the run may go on after it)."""
+    fw0, fw1 = rig.firmwares
+    last = min(tick, qc.quiet_limit(fw0))
+    if last <= rig.now:
+        return last, False
+    last = min(last, qc.quiet_limit(fw1))
+    model = rig._bus_model
+    if model is not None and rig.wake_tick <= last and model.reaches_axes():
+        return rig.wake_tick - 1, model.wake_delivers_only(rig.wake_tick)
+    return last, False
+
+
 def run_quiet(rig: Rig, tick: int) -> int:
-    """Run the quiet slices from ``rig.now`` towards ``tick``, up to the bus model's next wake-up
-    that may reach an axis; returns the slices run (0: fewer than :data:`MIN_SLICES` were quiet,
-    and none ran)."""
+    """Run the quiet slices from ``rig.now`` towards ``tick``; returns the slices run (0: fewer
+    than :data:`MIN_SLICES` were quiet, and none ran).
+
+    A wake-up of the bus model that may reach an axis ends a run of :func:`_slices`. If it only
+    delivers frames, it is handled at its tick as the tick loop handles it (the firmwares' clocks
+    at the tick before, the rig's at the wake-up) and the run goes on with the slices that are
+    still quiet, without going back to Python objects in between."""
     now = rig.now
     fw0, fw1 = rig.firmwares
     if fw0.now != now or fw1.now != now or fw0.tc != fw1.tc or rig._pending:
         return 0
-    last = qc.quiet_limit(fw0)
-    if last >= 0:
-        model = rig._bus_model
-        wake = rig.wake_tick if model is None or model.reaches_axes() else sys.maxsize
-        last = min(last, tick, wake - 1)
-        if last - now >= MIN_SLICES:
-            last = min(last, qc.quiet_limit(fw1))
-    if last - now < MIN_SLICES:
+    last, goes_on = _limit(rig, tick)
+    if last - now < (1 if goes_on else MIN_SLICES):
         return 0
     plant = rig.plant
     st = plant.state
@@ -247,9 +259,25 @@ def run_quiet(rig: Rig, tick: int) -> int:
             plant._foff(_H_S) if inductive else 0.0, plant._foff(8 * _H_S) if inductive else 0.0,
             np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64), np.array(rig._stops))
     inductive, averaged, foff, foff_cycle, amp, stops = consts
-    done = _slices(last - now, inductive, averaged, st.x, plant._k_arr, foff, foff_cycle, t,
-                   fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, io, amp,
-                   qc.SMPV_ARRAY, qc.SINE_ARRAY, stops)
+    done = 0
+    while True:
+        want = last - now - done
+        done += _slices(want, inductive, averaged, st.x, plant._k_arr, foff, foff_cycle, t,
+                        fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, io, amp,
+                        qc.SMPV_ARRAY, qc.SINE_ARRAY, stops)
+        if now + done < last or not goes_on:
+            break
+        # the wake-up at the start of the next tick: frames into the mailboxes
+        fw0.now = fw1.now = rig.now = last
+        fw0.tc = fw1.tc = int(fi0[qc.TC])
+        rig.now = last + 1
+        rig._on_wake(last + 1)
+        rig.now = last
+        if fw0.tx or fw1.tx:  # a frame received made an EMCY: the tick loop sends it
+            break
+        last, goes_on = _limit(rig, tick)
+        if last <= now + done:
+            break
     if done == 0:
         return 0
     qc.unpack(fw0, fi0, ff0)

@@ -57,6 +57,10 @@ class BusModelHook(Protocol):
         """Something pending may reach an axis (else the wake-ups to come are the axes' own)."""
         ...
 
+    def wake_delivers_only(self, tick: int) -> bool:
+        """The wake-up at ``tick`` only completes frames (no action due)."""
+        ...
+
     def sender(self, bus: can.BusABC) -> Callable[[int, bytes], None] | None:
         """A direct ``(can_id, data)`` send for one of the model's endpoints (None: use ``send``)."""
         ...

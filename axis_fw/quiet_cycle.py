@@ -37,6 +37,7 @@ from axis_fw import tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
 from axis_fw.compiled import njit, njit_inline
+from axis_fw.schedule import SLICE_TABLE
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
 from protocol.cia402 import DriveState, Mode
@@ -295,6 +296,20 @@ def run_cycles(fi: Any, ff: Any, readings: Any, sine: Any, n: int) -> int:
 
 
 # ---------------------------------------------------------------------------- Python side
+#: The task functions the compiled slices stand for, as this module found them.
+_TASKS = {name: getattr(tasks, name) for group in SLICE_TABLE for name in group}
+
+
+def runs_the_task_table(fw: AxisFirmware) -> bool:
+    """``fw`` runs the task table these slices compile: its bound tasks are ``axis_fw.tasks``'
+    own and its ``tick`` is the class's (fault injection and tests that replace a task or the tick
+    are left to the Python loop)."""
+    if "tick" in fw.__dict__:
+        return False
+    return all(getattr(task, "func", None) is _TASKS[name]
+               for group, bound in zip(SLICE_TABLE, fw._table) for name, task in zip(group, bound))
+
+
 def _kind(fw: AxisFirmware) -> int:
     """What Application does in the present state (``tasks.application``), or -1 for what the
     compiled cycle does not model: a controlled stop's hold, or a finished commissioning."""

@@ -24,7 +24,6 @@ the next slice). The result is the tick loop's, bit for bit (``tests/test_quiet_
 from __future__ import annotations
 
 import math
-import sys
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -239,7 +238,13 @@ def run_quiet(rig: Rig, tick: int) -> int:
     still quiet, without going back to Python objects in between."""
     now = rig.now
     fw0, fw1 = rig.firmwares
-    if fw0.now != now or fw1.now != now or fw0.tc != fw1.tc or rig._pending:
+    if (fw0.now != now or fw1.now != now or fw0.tc != fw1.tc or rig._pending
+            or fw0.board.rdc is not rig._readers[0] or fw1.board.rdc is not rig._readers[1]
+            or "tick" in fw0.__dict__ or "tick" in fw1.__dict__):
+        return 0  # out of step, or a resolver or a tick replaced (fault injection, tests)
+    if rig._runs_table is None:
+        rig._runs_table = qc.runs_the_task_table(fw0) and qc.runs_the_task_table(fw1)
+    if not rig._runs_table:
         return 0
     last, goes_on = _limit(rig, tick)
     if last - now < (1 if goes_on else MIN_SLICES):

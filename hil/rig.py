@@ -117,9 +117,12 @@ class Rig:
         self._plans: dict[tuple[tuple[int, ...], ...], list[tuple[float, float, float]]] = {}
         self._last_plan: dict[int, tuple[Any, ...]] = {}
         self.firmwares: list[AxisFirmware] = []
+        #: the boards' resolver readers as the rig made them (``hil.quiet_run`` reads the plant
+        #: itself only while a board still has its own)
+        self._readers = [self._rdc_reader(axis) for axis in range(len(node_ids))]
         for axis, nid in enumerate(node_ids):
             board = Board()
-            board.rdc = self._rdc_reader(axis)
+            board.rdc = self._readers[axis]
             self.firmwares.append(AxisFirmware(nid, board))
         self._own_ids = {code + nid for nid in node_ids for code in _AXIS_TX_CODES}
         self._pending: list[tuple[int, int, int, int, bytes]] = []  # (due, seq, axis, id, data)
@@ -153,6 +156,7 @@ class Rig:
         #: frame at a wake-up) and the plant's compiled kernel
         self._quiet = batched and bus_model is not None and self.plant.jit
         self._quiet_consts: tuple[Any, ...] | None = None  # hil.quiet_run's, made at its first run
+        self._runs_table: bool | None = None  # both firmwares run axis_fw.tasks' own tasks
         self._flush_tx()
 
     def _rdc_reader(self, axis: int) -> Callable[[], int]:

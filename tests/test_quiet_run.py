@@ -259,3 +259,14 @@ def test_reduced_fidelity_the_same_with_or_without_quiet_slices(
     assert rig_b.quiet_slices > 0.6 * rig_b.now
     full, _ = _session(tmp_path, True, monkeypatch, "full")
     assert full != b
+
+
+def test_a_replaced_task_or_tick_is_not_compiled(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Fault injection replaces a firmware's tick or a task (``hil.faults``, tests): such a
+    firmware is left to the Python loop."""
+    assert qc.runs_the_task_table(AxisFirmware(1))
+    fw = AxisFirmware(1)
+    fw.tick = lambda: None  # type: ignore[method-assign]
+    assert not qc.runs_the_task_table(fw)
+    monkeypatch.setattr("axis_fw.tasks.set_limits", lambda fw: None)
+    assert not qc.runs_the_task_table(AxisFirmware(1))

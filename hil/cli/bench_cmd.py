@@ -68,6 +68,24 @@ def experiment(fidelity: str, movements: str = "I+II+III+IV", seed: int = 0) -> 
         syncs[0] += 1
         return await sync(self)
 
+    Rig.advance_to = timed_advance  # type: ignore[method-assign]
+    Master.sync = counted_sync  # type: ignore[method-assign]
+    try:
+        row = run_one(RunSpec(None, (("fidelity", fidelity), ("movements", movements)), seed))
+    finally:
+        Rig.advance_to = advance  # type: ignore[method-assign]
+        Master.sync = sync  # type: ignore[method-assign]
+    if row.error:
+        raise RuntimeError(f"the default experiment failed at {fidelity} fidelity: {row.error}")
+    return {"realtime_factor": row.virtual_s / row.wall_s, "wall_s": row.wall_s,
+            "virtual_s": row.virtual_s, "rig_s": rig_s[0], "master_s": row.wall_s - rig_s[0],
+            "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm}
+
+
+def quiet_cycle_us(movements: str = "I") -> dict[str, float]:
+    """us per 16-slice cycle inside the compiled quiet runs (``hil.quiet_run``: both axes and the
+    plant), and the share of the slices they ran, over one experiment (not one of the timed ones:
+    the timer around each run costs time of its own)."""
     kernel = quiet_run._slices
     quiet = [0.0, 0]
 
@@ -78,21 +96,13 @@ def experiment(fidelity: str, movements: str = "I+II+III+IV", seed: int = 0) -> 
         quiet[1] += n
         return n
 
-    Rig.advance_to = timed_advance  # type: ignore[method-assign]
-    Master.sync = counted_sync  # type: ignore[method-assign]
     quiet_run._slices = timed_slices  # type: ignore[assignment]
     try:
-        row = run_one(RunSpec(None, (("fidelity", fidelity), ("movements", movements)), seed))
+        row = run_one(RunSpec(None, (("movements", movements),), 0))
     finally:
-        Rig.advance_to = advance  # type: ignore[method-assign]
-        Master.sync = sync  # type: ignore[method-assign]
         quiet_run._slices = kernel
-    if row.error:
-        raise RuntimeError(f"the default experiment failed at {fidelity} fidelity: {row.error}")
-    return {"realtime_factor": row.virtual_s / row.wall_s, "wall_s": row.wall_s,
-            "virtual_s": row.virtual_s, "rig_s": rig_s[0], "master_s": row.wall_s - rig_s[0],
-            "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm,
-            "quiet_slices": quiet[1], "quiet_s": quiet[0]}
+    return {"us": quiet[0] / max(1, quiet[1]) * SLICES_PER_CYCLE * 1e6,
+            "share": quiet[1] / (row.virtual_s / TICK_S)}
 
 
 # ------------------------------------------------------------------------------ the parts
@@ -258,16 +268,15 @@ def run(args: argparse.Namespace) -> int:
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["full"]["virtual_s"] / CYCLE_S
-    q = runs["full"][0]
-    quiet_us = q["quiet_s"] / max(1, q["quiet_slices"]) * SLICES_PER_CYCLE * 1e6
+    q = quiet_cycle_us()
     doc.update({
         "realtime_factor_full": med["full"]["realtime_factor"],
         "realtime_factor_reduced": med["reduced"]["realtime_factor"],
         "axis_cycle_us": ax["compiled"],
         "axis_cycle_us_batched": ax["batched"],
         "axis_cycle_us_tick_by_tick": ax["tick_by_tick"],
-        "quiet_cycle_us": quiet_us,
-        "quiet_slice_share": q["quiet_slices"] / (q["virtual_s"] / TICK_S),
+        "quiet_cycle_us": q["us"],
+        "quiet_slice_share": q["share"],
         "plant_cycle_us": pl["full"],
         "plant_cycle_us_reduced": pl["reduced"],
         "plant_cycle_us_tick_by_tick": pl["tick_by_tick"],

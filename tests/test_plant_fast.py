@@ -103,9 +103,10 @@ def test_step_many_is_the_same_as_single_steps(case: str) -> None:
 
 
 def test_compiled_kernel_matches_python_kernel() -> None:
-    """Where numba is installed, the compiled kernels give the Python kernels' results to 1e-12."""
+    """The compiled kernels give the Python kernels' results to 1e-12 (with HIL_PLANT_JIT=0 in the
+    environment there are no compiled kernels to compare)."""
     if not fast.jit_available():
-        pytest.skip("numba not installed (or HIL_PLANT_JIT=0)")
+        pytest.skip("HIL_PLANT_JIT=0: the compiled kernels are turned off")
     for p in (CASES["design"], CASES["as_built"]):
         jit, py = Plant(p, jit=True), Plant(p, jit=False)
         assert jit.jit and not py.jit

@@ -21,7 +21,8 @@ that each stage costs a few dozen scalar operations and no Python call:
   else the exact exponential (long steps of the reduced-fidelity mode).
 
 The kernels take plain sequences (``x`` state, ``k`` constants, ``seq`` per-interval coefficients,
-``pos`` positions out) so the same source runs as Python or, where numba is installed, compiled.
+``pos`` positions out) so the same source runs compiled by numba or, as the compiled kernels'
+reference (``Plant(jit=False)``), as Python.
 """
 
 from __future__ import annotations

@@ -13,10 +13,11 @@ Three ways to advance the plant, all classical RK4 over each constant-duty inter
 * :meth:`Plant.step_averaged`: reduced fidelity for long sweeps: the phase voltages averaged over a
   run of intervals (a cycle), one RK4 step over the whole run; positions inside it interpolated.
 
-The fast path runs as plain Python, or compiled by numba where numba is installed (``jit``
-argument; HIL_PLANT_JIT=0 in the environment turns it off). Both give the reference path's result
-to rounding: positions within 1e-9 rad after 1 s of random 12 kHz duties (tests/test_plant_fast.py;
-measured about 1e-15 rad). ``step_many`` is bit-identical to the same number of ``step`` calls.
+The fast path runs compiled by numba (a dependency), or as plain Python with ``jit=False`` or
+HIL_PLANT_JIT=0 in the environment (the same source: the compiled kernels' reference). Both give
+the reference path's result to rounding: positions within 1e-9 rad after 1 s of random 12 kHz
+duties (tests/test_plant_fast.py; measured about 1e-15 rad). ``step_many`` is bit-identical to
+the same number of ``step`` calls.
 
 Batching in the rig. Within a 16-slice cycle the firmware's duties are fixed when slice 0 swaps
 the SMPV buffers (axis_fw: Actuation writes set k = slice/2 of the front buffer), unless a fault,
@@ -167,8 +168,8 @@ class Plant:
     """Physics of the emulated IC DDR."""
 
     def __init__(self, params: RigParams, seed: int = 0, jit: bool | None = None) -> None:
-        """``jit``: use the numba-compiled kernels (None: where numba is installed, unless the
-        environment has HIL_PLANT_JIT=0; False: the pure-Python kernels)."""
+        """``jit``: use the numba-compiled kernels (None: unless the environment has
+        HIL_PLANT_JIT=0; False: the same kernels run as Python)."""
         self.params = params
         self.arm = Arm(params)
         self.motors = (Motor(params.motor, params.rotor_alignment_rad[0]),
@@ -265,7 +266,7 @@ class Plant:
         self._py_kernel: fast.Kernel = fast.inductive_kernel if self.inductance else fast.static_kernel
         self._jit_kernel = _jit_kernels()[1 if self.inductance else 0] if jit is not False else None
         if jit and self._jit_kernel is None:
-            raise ValueError("jit=True needs numba (pip install numba) and HIL_PLANT_JIT unset")
+            raise ValueError("jit=True needs HIL_PLANT_JIT unset (or 1)")
         self.jit = self._jit_kernel is not None  #: the compiled kernel is in use
         self._k_arr: Any = np.array(self._k)
         self._pos = np.zeros(2 * 64)

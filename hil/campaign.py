@@ -25,10 +25,11 @@ Overrides (``KEY=VALUE``; values are parsed as JSON where they parse, else kept 
 =====================  ===================================================================
 
 Scenarios: ``--scenario FILE`` runs go through :data:`SCENARIO_RUNNER`, a function
-``(path, seed, overrides) -> list[MovementResult]``: by default :func:`run_scenario`, the scenario
-library's (``hil.scenario``: the file's faults and job on the seed of the row, the robot overrides
-applied; a row whose expected outcome does not hold is a failed row, saying which expectation
-failed). Another runner can be installed with :func:`set_scenario_runner`.
+``(path, seed, overrides) -> (list[MovementResult], robot time [s])``: by default
+:func:`run_scenario`, the scenario library's (``hil.scenario``: the file's faults and job on the
+seed of the row, the robot overrides applied; a row whose expected outcome does not hold is a
+failed row, saying which expectation failed). Another runner can be installed with
+:func:`set_scenario_runner`.
 """
 
 from __future__ import annotations
@@ -83,7 +84,8 @@ class Row:
         return dataclasses.asdict(self)
 
 
-ScenarioRunner = Callable[[str, int, dict[str, Any]], list[MovementResult]]
+#: (scenario file, seed, overrides) -> (the movements' results, the run's robot time [s])
+ScenarioRunner = Callable[[str, int, dict[str, Any]], tuple[list[MovementResult], float]]
 
 
 #: overrides that a scenario sets itself (its ``[run]`` table: job, movement, rate)
@@ -99,9 +101,10 @@ def refuse_scenario_overrides(keys: Sequence[str]) -> None:
                          f"fidelity, arm.FIELD, motor.FIELD")
 
 
-def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[MovementResult]:
-    """One scenario file on ``seed`` with the robot ``overrides``: the movement's result, or an
-    error naming the expectations that failed (``hil.scenario.evaluate_with_result``)."""
+def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> tuple[list[MovementResult], float]:
+    """One scenario file on ``seed`` with the robot ``overrides``: the movement's result and the
+    run's robot time [s], or an error naming the expectations that failed
+    (``hil.scenario.evaluate_with_result``)."""
     from hil import scenario
 
     refuse_scenario_overrides(list(overrides))
@@ -109,10 +112,10 @@ def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> list[Moveme
     if "noise_bits" in overrides:
         sc = dataclasses.replace(sc, noise_bits=int(overrides["noise_bits"]))
     params = dataclasses.replace(rig_params(overrides), resolver_noise_bits=sc.noise_bits)
-    _, failed, res = scenario.evaluate_with_result(sc, params=params)
+    fig, failed, res = scenario.evaluate_with_result(sc, params=params)
     if failed:
         raise ValueError(f"{sc.name}: expected outcome does not hold: {'; '.join(failed)}")
-    return [res] if res is not None else []
+    return ([res] if res is not None else []), float(fig["robot_s"])
 
 
 SCENARIO_RUNNER: ScenarioRunner = run_scenario
@@ -281,7 +284,7 @@ def _run_one(spec: RunSpec) -> Row:
         if spec.scenario is None:
             results, virtual_s = run_default(spec.seed, overrides)
         else:
-            results, virtual_s = SCENARIO_RUNNER(spec.scenario, spec.seed, overrides), 0.0
+            results, virtual_s = SCENARIO_RUNNER(spec.scenario, spec.seed, overrides)
         error = None
     except Exception as exc:  # a failed run is a result (e.g. an axis fault), not a crash
         results, virtual_s, error = [], 0.0, f"{type(exc).__name__}: {exc}"

@@ -60,7 +60,7 @@ from master.trajectories import MOVEMENTS
 from protocol.dictionary import Ix
 from protocol.errors import IcddrError
 from protocol.faults import FaultCode
-from protocol.timing import SLICES_PER_CYCLE, TICK_HZ
+from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
 
 JOBS = ("fdc", "ij")
 #: Measured figures, with their meaning (what ``[expect]`` may name).
@@ -343,6 +343,7 @@ def _figures(outcome: tuple[str, MovementResult | None], rig: Rig, bus: Embedded
     return {
         "completes": res is not None,
         "abort": abort,
+        "robot_s": rig.now * TICK_S,
         "tip_error_mm": _measured_tip_error(res, watch),
         "tip_error_all_mm": res.max_tip_error_mm if res is not None else math.nan,
         "frames": bus.frames,

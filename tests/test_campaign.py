@@ -54,6 +54,8 @@ def test_scenario_rows_are_the_scenario_library_runs(tmp_path) -> None:  # type:
     fig, failed = scenario.evaluate(dataclasses.replace(scenario.load(path), seed=1))
     assert row.error is None and not failed
     assert row.tip_error_mm == {"I/fdc-pd": pytest.approx(fig["tip_error_mm"], rel=0, abs=0)}
+    sc = scenario.load(path)  # the row's robot time: commissioning, the movement, then after_s
+    assert row.virtual_s == fig["robot_s"] > sc.after_s + 1.0
     strict = tmp_path / "strict.toml"
     strict.write_text(open(path).read().replace("tip_error_mm_max = 1.0", "tip_error_mm_max = 0.001"))
     bad = campaign.run_one(RunSpec(str(strict), (), 0))

@@ -3,21 +3,24 @@ as long as nothing reaches an axis and no firmware timer runs out.
 
 Between two bus events (a SYNC, the FEEDBACKs, the DEMANDs: a few per 10 ms period) most slices
 are quiet: no frame arrives, none leaves, and the tasks reduce to the control path
-(``axis_fw.quiet_cycle``). :func:`run_quiet` runs as many as it may in one call of
-:func:`_slices`, which does what the rig's tick loop does, tick by tick:
+(``axis_fw.quiet_cycle``). :func:`run_quiet` runs as many as it may in calls of :func:`_slices`,
+which does what the rig's tick loop does, tick by tick:
 
 * each axis's slice (``axis_fw.quiet_cycle.run_slice``), axis 0 first; a read slice reads the
-  plant's present angle with the resolver's noise block and index (``Resolver.read``);
-* after an even slice (Actuation wrote an SMPV set), one PWM interval of the plant with the
-  plant's own compiled RK4 kernel (``hil.plant.fast``) on the duties the boards now show, and
-  the interval added to the plant time;
+  angle after the PWM interval before it, with the resolver's noise block and index
+  (``Resolver.read``);
+* the plant's PWM intervals with the plant's own compiled RK4 kernel (``hil.plant.fast``): at the
+  first even slice of a cycle in the run, every interval of the cycle that ends in the run at
+  once (their duties are the front buffer's, fixed until the next slice 0), each added to the
+  plant time (at reduced fidelity a whole cycle is one averaged step, ``Plant.step_averaged``);
 * at a cycle's end, the hard-stop contacts (``Rig._check_stops``).
 
 It stops before a slice that needs a fresh noise block or that :func:`~axis_fw.quiet_cycle.refuses`,
-at the bus model's next wake-up that may reach an axis (``EmbeddedBus.reaches_axes``; the others
-only complete the axes' own frames and are handled after the run, in time order) or at the
-firmwares' timers (``quiet_limit``), and after a cycle that set Dangerflag (Safety acts on it in
-the next slice). The result is the tick loop's, bit for bit (``tests/test_quiet_run.py``,
+at the firmwares' tasks and timers (``quiet_limit``), after a cycle that set Dangerflag (Safety
+acts on it in the next slice), and at the bus model's next wake-up that may reach an axis
+(``EmbeddedBus.reaches_axes``; the others only complete the axes' own frames and are handled
+after the run, in time order). A wake-up that only delivers frames is handled at its tick and the
+run goes on. The result is the tick loop's, bit for bit (``tests/test_quiet_run.py``,
 ``tests/test_fast_paths.py``).
 """
 

@@ -12,7 +12,7 @@ wait $!
 python -B -m hil rig --interface socketcan --channel vcan0 --lockstep &
 python -B -m hil conformance --interface socketcan --channel vcan0 --lockstep --json conformance.json > conformance.txt
 wait $!
-python -B -m hil rig --interface socketcan --channel vcan0 --time-scale 0.05 --feedback-window 4 --json rig-rt.json &
+python -B -m hil rig --interface socketcan --channel vcan0 --time-scale 0.05 --feedback-window 4 --max-lag 100 --json rig-rt.json &
 python -B -m hil run --interface socketcan --channel vcan0 --external-rig --time-scale 0.05 --feedback-window 4 --movements I --json run-rt.json
 kill $! && wait $!
 # END README

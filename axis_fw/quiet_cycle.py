@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from axis_fw import tasks
+from axis_fw import batch, tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
 from axis_fw.compiled import njit, njit_inline
@@ -353,9 +353,7 @@ def quiet_limit(fw: AxisFirmware) -> int:
     if (mail.fast and tc in GET_DATA_SLICES or mail.slow and tc in GET_MODE_SLICES
             or fw._sync_pending is not None and tc in SEND_DATA_SLICES):
         return fw.now  # the next slice's task has work (the most frequent case: checked first)
-    b = fw.board
-    if (fw.tx or fw._stall_ticks or b.watchdog_tripped or b.watchdog_count <= 1 or fw.dangerflag
-            or b.external_shutdown or _kind(fw) < 0):  # batch.can_batch, and what _kind refuses
+    if fw.tx or not batch.can_batch(fw, tc) or _kind(fw) < 0:
         return -1
     d = fw.drive
     last = _NEVER

@@ -32,7 +32,7 @@ from hil.rig import Rig
 from master.gc_pacing import GcPacing
 from master.rtstats import RtStats
 from protocol import timegrant as tg
-from protocol.errors import ClockOverrunError, ProtocolError
+from protocol.errors import ClockOverrunError, LinkLostError
 from protocol.timing import FEEDBACK_WINDOW_US, SLICES_PER_CYCLE, TICK_HZ, TICK_S
 
 #: A rig further behind the wall clock than this stops [s of protocol time].
@@ -159,27 +159,38 @@ class RealTimeServer:
 def serve_lockstep(rig: Rig, idle_timeout_s: float = DEFAULT_IDLE_TIMEOUT_S,
                    end_tick: int | None = None) -> int:
     """Serve time grants until the master ends the session (or ``end_tick`` is reached);
-    returns the number of grants served. Raises :class:`ProtocolError` after ``idle_timeout_s``
-    of wall time without a grant."""
+    returns the number of grants served. Raises :class:`~protocol.errors.LinkLostError` after
+    ``idle_timeout_s`` of wall time without a grant."""
     buses = rig.buses
     n = len(buses)
     served = 0
+    last_seq: int | None = None
     while end_tick is None or rig.now < end_tick:
-        g = _next_grant(rig, 0, None, idle_timeout_s)
-        for axis in range(1, n):
-            _next_grant(rig, axis, g.seq, idle_timeout_s)
-        if g.end:
-            break
-        if g.target > rig.now and (g.target - rig.now) < tg.TICK_MODULO // 2:
-            rig.advance_to(g.target)
+        g = _next_grant(rig, 0, None, idle_timeout_s, served)
+        if g.seq == last_seq and not g.end:
+            # A repeat of the grant just served (the master sent it again: an answer was lost or
+            # late; or the first GRANT, repeated until the rig answered, reached bus 0 before bus 1
+            # was open). It changes nothing, as the target is reached already, so it is answered
+            # at once: waiting for its copy on the other buses could wait for a frame they never
+            # got. Copies they did get are skipped there, being of an older sequence.
+            pass
+        else:
+            for axis in range(1, n):
+                _next_grant(rig, axis, g.seq, idle_timeout_s, served)
+            if g.end:
+                break
+            served += 1
+            last_seq = g.seq
+            if g.target > rig.now and (g.target - rig.now) < tg.TICK_MODULO // 2:
+                rig.advance_to(g.target)
         for i, bus in enumerate(buses):
             can_id, data = tg.Reached(rig.now, g.seq, i, n).encode()
             bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
-        served += 1
     return served
 
 
-def _next_grant(rig: Rig, axis: int, seq: int | None, idle_timeout_s: float) -> tg.Grant:
+def _next_grant(rig: Rig, axis: int, seq: int | None, idle_timeout_s: float,
+                served: int) -> tg.Grant:
     """Read bus ``axis`` up to the next GRANT (of sequence ``seq``, if given), handing every other
     frame to the rig; bounded by ``idle_timeout_s`` of wall time."""
     bus = rig.buses[axis]
@@ -187,8 +198,10 @@ def _next_grant(rig: Rig, axis: int, seq: int | None, idle_timeout_s: float) -> 
     while True:
         left = deadline - time.monotonic()
         if left <= 0:
-            raise ProtocolError(f"lockstep rig: no time grant for {idle_timeout_s:g} s (is the "
-                                "master running `python -m hil run --external-rig --lockstep`?)")
+            where = (f"after {served} grants, at {rig.now * TICK_S:.3f} s of virtual time" if served
+                     else "since the rig started")
+            raise LinkLostError(f"lockstep rig: no time grant for {idle_timeout_s:g} s {where} (is "
+                                "the master running `python -m hil run --external-rig --lockstep`?)")
         msg = bus.recv(timeout=min(left, 0.5))
         if msg is None:
             continue

@@ -14,6 +14,7 @@ synchronisation, on a reserved identifier that real boards ignore).
 from __future__ import annotations
 
 import asyncio
+import logging
 import time
 from collections import deque
 from typing import Any
@@ -21,7 +22,7 @@ from typing import Any
 import can
 
 from protocol import timegrant as tg
-from protocol.errors import BusError, ProtocolError
+from protocol.errors import BusError, LinkLostError
 from protocol.timing import TICK_HZ, TICK_S
 
 #: Wall time the master waits for the rig to reach a granted instant [s]; generous, because a
@@ -31,6 +32,12 @@ GRANT_TIMEOUT_S: float = 120.0
 CONNECT_TIMEOUT_S: float = 60.0
 #: The first GRANT is repeated this often until the rig answers [s].
 CONNECT_RETRY_S: float = 0.25
+#: A GRANT not answered by every rig bus within this long is sent again, with the same sequence
+#: number [s]: a frame lost on the way (a full socket queue) must not stall both processes until
+#: their timeouts. The rig answers a repeat without advancing (it has reached the target already).
+GRANT_RETRY_S: float = 10.0
+
+log = logging.getLogger(__name__)
 
 
 class _StashBus(can.BusABC):
@@ -60,10 +67,13 @@ class GrantingClock:
     starts and :meth:`close` when it is done (the rig then stops).
     """
 
-    def __init__(self, bus: can.BusABC, grant_timeout_s: float = GRANT_TIMEOUT_S) -> None:
+    def __init__(self, bus: can.BusABC, grant_timeout_s: float = GRANT_TIMEOUT_S,
+                 grant_retry_s: float = GRANT_RETRY_S) -> None:
         self.real = bus
         self.bus: can.BusABC = _StashBus(bus)
         self.grant_timeout_s = grant_timeout_s
+        self.grant_retry_s = grant_retry_s
+        self.resent: int = 0  #: GRANTs sent again after ``grant_retry_s`` without every answer
         self.tick: int = 0  #: virtual time both processes have reached [ticks]
         self.grants: int = 0  #: grants sent
         self._seq = 0
@@ -76,9 +86,10 @@ class GrantingClock:
         target = int(round(t_s * TICK_HZ))
         if target > self.tick:
             self._seq = (self._seq + 1) & 0xFFFF
-            self._send(tg.Grant(target, self._seq))
+            grant = tg.Grant(target, self._seq)
+            self._send(grant)
             self._await_reached(self._seq, time.monotonic() + self.grant_timeout_s, None,
-                                f"reach tick {target} within {self.grant_timeout_s:g} s")
+                                f"reach tick {target} within {self.grant_timeout_s:g} s", grant)
             self.tick = target
             self.grants += 1
         await asyncio.sleep(0)
@@ -115,18 +126,27 @@ class GrantingClock:
             raise BusError(f"send of the time grant failed: {exc}") from exc
 
     def _await_reached(self, seq: int, until: float, hard_deadline: float | None,
-                       what: str) -> tg.Reached | None:
+                       what: str, resend: tg.Grant | None = None) -> tg.Reached | None:
         """Read the bus until every rig bus has reported ``seq``; keep the other frames. Past
-        ``until``: None if a ``hard_deadline`` is still ahead (retry), else ProtocolError."""
+        ``until``: None if a ``hard_deadline`` is still ahead (retry), else LinkLostError.
+        ``resend`` is sent again every ``grant_retry_s`` meanwhile."""
         seen: set[int] = set()
         stash: Any = self.bus.stash  # type: ignore[attr-defined]
         last: tg.Reached | None = None
+        retry_at = time.monotonic() + self.grant_retry_s
         while True:
-            left = until - time.monotonic()
+            now = time.monotonic()
+            if resend is not None and now >= retry_at:
+                log.warning("lockstep: GRANT %d (tick %d) not answered by every rig bus within "
+                            "%g s; sent again", seq, resend.target, self.grant_retry_s)
+                self._send(resend)
+                self.resent += 1
+                retry_at = now + self.grant_retry_s
+            left = until - now
             if left <= 0:
-                if hard_deadline is not None and time.monotonic() < hard_deadline:
+                if hard_deadline is not None and now < hard_deadline:
                     return None
-                raise ProtocolError(f"lockstep: the rig did not {what} (is `python -m hil rig "
+                raise LinkLostError(f"lockstep: the rig did not {what} (is `python -m hil rig "
                                     "--lockstep` running on this bus?)")
             msg = self.real.recv(timeout=min(left, 0.5))
             if msg is None:
@@ -134,7 +154,7 @@ class GrantingClock:
             frame = tg.decode(msg.arbitration_id, bytes(msg.data)) if not msg.is_extended_id else None
             if isinstance(frame, tg.Reached):
                 if frame.seq != seq:
-                    continue  # the answer to a repeated first grant
+                    continue  # the answer to a repeated grant
                 seen.add(frame.index)
                 self.rig_buses = frame.count
                 last = frame

@@ -8,6 +8,7 @@
      +-- BusError           the CAN bus failed (wraps python-can errors)
      +-- ClockOverrunError  real-time mode fell behind the wall clock
      +-- ProtocolError      a peer broke the protocol (bad version, no answer, wrong counter)
+     |    +-- LinkLostError the other process of a cross-process lockstep session stopped answering
      +-- AxisFaultError     an axis reported a fault; carries the fault code table
      +-- SdoAbortedError    an SDO transfer was aborted (protocol.sdo; carries the CiA 301 abort code)
 
@@ -39,6 +40,11 @@ class ClockOverrunError(IcddrError, RuntimeError):
 
 class ProtocolError(IcddrError):
     """A peer broke the protocol contract."""
+
+
+class LinkLostError(ProtocolError):
+    """The other process of a cross-process lockstep session (the rig, or the master granting it
+    time) stopped answering: nothing more can be measured over this link."""
 
 
 class SdoTimeoutError(ProtocolError):

@@ -27,6 +27,7 @@ from hil.rig_server import serve_lockstep
 from hil.session import SessionConfig, run_session
 from master.master import Master
 from protocol import timegrant as tg
+from protocol.timing import TICK_HZ
 from tests.test_end_to_end import short_job
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -186,3 +187,133 @@ def test_conformance_against_a_rig_in_another_process(tmp_path: Path) -> None:
 def test_conformance_lockstep_needs_a_shared_bus(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["conformance", "--lockstep"]) == 1
     assert "--lockstep" in capsys.readouterr().err
+
+
+def test_conformance_ends_when_the_rig_stops_answering() -> None:
+    """A rig that stops serving time grants midway (here: at 1 s of virtual time) ends the suite
+    at the next grant: the checks not yet run are recorded as not run, with the reason, and the
+    report is cut short; the suite does not wait out the grant timeout once per remaining check."""
+    import asyncio
+
+    from hil.conformance.context import Tolerance
+    from hil.conformance.embedded import LOCKSTEP_STEP_S
+    from hil.conformance.link import NodeLink
+    from hil.conformance.suite import all_names, run_checks
+    from master.lockstep import GrantingClock
+
+    ch = fresh_virtual_channel()
+    buses = [can.Bus(interface="virtual", channel=ch) for _ in range(2)]
+    suite_bus = can.Bus(interface="virtual", channel=ch)
+    try:
+        rig = Rig(buses, seed=0)
+        th = threading.Thread(target=serve_lockstep, args=(rig, 60.0, int(1.0 * TICK_HZ)),
+                              daemon=True)
+        th.start()
+        granting = GrantingClock(suite_bus, grant_timeout_s=2.0)
+
+        async def suite():  # type: ignore[no-untyped-def]
+            await granting.connect()
+            link = NodeLink(granting.bus, granting, 1, resolution_s=LOCKSTEP_STEP_S)
+            return await run_checks(link, None, Tolerance.for_granted_lockstep(LOCKSTEP_STEP_S))
+
+        report = asyncio.run(suite())
+        th.join(timeout=10.0)
+    finally:
+        for b in (*buses, suite_bus):
+            b.shutdown()
+    assert "LinkLostError" in report.lost and "rig did not" in report.lost
+    assert not report.passed
+    not_run = [c.name for c in report.checks if c.detail.startswith("not run: ")]
+    ran = [c.name for c in report.checks if not c.detail.startswith(("not run: ", "not measured: "))]
+    assert ran and not_run  # some checks ran in the first second, the rest did not
+    assert [c.name for c in report.checks] == all_names()
+
+
+def test_a_lost_time_grant_is_sent_again() -> None:
+    """A GRANT lost on one of the rig's sockets (a full receive queue) would leave both processes
+    waiting on each other until their timeouts; the master sends it again after
+    ``grant_retry_s`` and the exchange goes on, to the same instants (the rig answers the
+    repeat without advancing twice)."""
+    import asyncio
+
+    from can.interfaces.virtual import VirtualBus
+
+    from master.lockstep import GrantingClock
+
+    class LosesGrant3(VirtualBus):  # type: ignore[misc]
+        lost = 0
+
+        def _recv_internal(self, timeout):  # type: ignore[no-untyped-def]
+            msg, filtered = super()._recv_internal(timeout)
+            if (msg is not None and msg.arbitration_id == tg.GRANT_ID and not self.lost
+                    and tg.decode(msg.arbitration_id, bytes(msg.data)).seq == 3):
+                self.lost += 1
+                return None, filtered
+            return msg, filtered
+
+    ch = fresh_virtual_channel()
+    buses = [can.Bus(interface="virtual", channel=ch), LosesGrant3(channel=ch)]
+    master_bus = can.Bus(interface="virtual", channel=ch)
+    served: list[int] = []
+    try:
+        rig = Rig(buses, seed=0)
+        th = threading.Thread(target=lambda: served.append(serve_lockstep(rig, 60.0)), daemon=True)
+        th.start()
+        granting = GrantingClock(master_bus, grant_timeout_s=60.0, grant_retry_s=0.5)
+
+        async def grants() -> list[int]:
+            await granting.connect()
+            reached = []
+            for k in range(1, 6):
+                await granting.sleep_until(k * 0.005)
+                reached.append(rig.now)
+            granting.close()
+            return reached
+
+        reached = asyncio.run(grants())
+        th.join(timeout=10.0)
+    finally:
+        for b in (*buses, master_bus):
+            b.shutdown()
+    assert buses[1].lost == 1 and granting.resent >= 1
+    assert reached == [k * 120 for k in range(1, 6)]  # 5 ms = 120 MSRC ticks at 24 kHz, each once
+    assert served == [1 + 5]  # the first grant (connect) and five, the repeat not counted
+
+
+def test_a_first_grant_that_only_one_rig_bus_saw_is_no_deadlock() -> None:
+    """The master repeats its first GRANT until the rig answers; one repeat can reach the rig's
+    first socket before its second is open. That copy has no twin on the second socket: the rig
+    must answer it as the repeat it is, not wait for its twin there and skip the next grant (both
+    processes then waited for each other until their timeouts: a CI run lost 25 minutes so)."""
+    import asyncio
+
+    from master.lockstep import GrantingClock
+
+    ch = fresh_virtual_channel()
+    master_bus = can.Bus(interface="virtual", channel=ch)
+    first = can.Bus(interface="virtual", channel=ch)
+    cid, data = tg.Grant(0, 0).encode()
+    master_bus.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False))
+    buses = [first, can.Bus(interface="virtual", channel=ch)]  # the second opened after it
+    served: list[int] = []
+    try:
+        rig = Rig(buses, seed=0)
+        th = threading.Thread(target=lambda: served.append(serve_lockstep(rig, 60.0)), daemon=True)
+        th.start()
+        granting = GrantingClock(master_bus, grant_timeout_s=20.0, grant_retry_s=60.0)
+
+        async def grants() -> list[int]:
+            await granting.connect()
+            reached = []
+            for k in range(1, 4):
+                await granting.sleep_until(k * 0.005)
+                reached.append(rig.now)
+            granting.close()
+            return reached
+
+        reached = asyncio.run(grants())
+        th.join(timeout=10.0)
+    finally:
+        for b in (*buses, master_bus):
+            b.shutdown()
+    assert reached == [120, 240, 360] and served == [1 + 3]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from typing import Any
 
@@ -78,6 +79,8 @@ def run(args: argparse.Namespace) -> int:
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump(report.to_json(), f, indent=2)
+    if report.lost:  # on stderr too: the table may go to a file
+        print(f"error: conformance cut short, {summary(report)}: {report.lost}", file=sys.stderr)
     return 0 if report.passed else 1
 
 
@@ -85,7 +88,7 @@ def summary(report: Report) -> str:
     skipped = sum(c.skipped for c in report.checks)
     failed = len(report.failed)
     return (f"node {report.node}: {len(report.checks)} checks, {len(report.checks) - failed - skipped} "
-            f"passed, {failed} failed, {skipped} skipped")
+            f"passed, {failed} failed, {skipped} skipped" + (", cut short" if report.lost else ""))
 
 
 def _cell(value: object) -> str:

@@ -40,10 +40,11 @@ class Report:
     checks: list[CheckResult] = field(default_factory=list)
     clock_time_s: float = 0.0  #: the suite's duration on its clock (virtual in lockstep) [s]
     rot_offset: int | None = None  #: the node's RotOffset the run commissioned (or was given)
+    lost: str = ""  #: why the run was cut short (the link was lost), or "" if it ran to the end
 
     @property
     def passed(self) -> bool:
-        return all(c.passed for c in self.checks)
+        return not self.lost and all(c.passed for c in self.checks)
 
     @property
     def failed(self) -> list[CheckResult]:
@@ -55,4 +56,4 @@ class Report:
     def to_json(self) -> dict[str, Any]:
         return {"node": self.node, "checks": [c.to_json() for c in self.checks],
                 "passed": self.passed, "clock_time_s": round(self.clock_time_s, 6),
-                "rot_offset": self.rot_offset}
+                "rot_offset": self.rot_offset, "lost": self.lost}

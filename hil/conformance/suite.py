@@ -5,6 +5,9 @@ A check is an ``async def`` taking a :class:`~hil.conformance.context.Ctx`, regi
 RESET_NODE: every object to its default, faults and calibration cleared), so one defect fails the
 checks that concern it and not the ones after. A check that raises records its missing results as
 failed, with the exception as the detail; one that needs the test port is skipped without it.
+A lost link (the bus failed, or the rig of a cross-process lockstep session stopped answering)
+ends the run: every check not yet done is recorded as not run, with the reason, and the report
+says the run was cut short.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from hil.conformance.context import Ctx, EmulatedPort, Tolerance
 from hil.conformance.link import NodeLink
 from hil.conformance.result import ANY_NODE, EMULATED, CheckResult, Report
 from protocol.cia402 import CW_DISABLE_VOLTAGE
+from protocol.errors import BusError, LinkLostError
 from protocol.states import NmtCommand
 
 CheckFn = Callable[[Ctx], Awaitable[None]]
@@ -76,7 +80,12 @@ async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tole
     ctx = Ctx(link, port, tol if tol is not None else Tolerance.for_wall_clock())
     ctx.rot_offset = rot_offset
     t0 = link.now()
+    lost = ""
     for cd in checks:
+        if lost:
+            ctx.results.extend(CheckResult(n, False, None, "-", f"not run: {lost}", "", cd.requires)
+                               for n in cd.names)
+            continue
         ctx.requires = cd.requires
         if cd.requires == EMULATED and port is None:
             for n in cd.names:
@@ -88,6 +97,8 @@ async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tole
         try:
             await ctx.reset()
             await cd.fn(ctx)
+        except (LinkLostError, BusError) as exc:  # nothing more can be measured
+            lost = error = f"{type(exc).__name__}: {exc}"
         except Exception as exc:  # the node's misbehaviour (no answer, an abort): a failure
             error = f"{type(exc).__name__}: {exc}"
         done = {r.name for r in ctx.results[before:]}
@@ -98,10 +109,11 @@ async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tole
             if n not in done:
                 ctx.results.append(CheckResult(n, False, None, "-", f"not measured: "
                                                f"{error or 'the check ended early'}", "", cd.requires))
-    link.control(CW_DISABLE_VOLTAGE)
-    await link.sleep(0.005)
-    link.nmt(NmtCommand.ENTER_PREOP)
-    await link.sleep(0.005)
+    if not lost:
+        link.control(CW_DISABLE_VOLTAGE)
+        await link.sleep(0.005)
+        link.nmt(NmtCommand.ENTER_PREOP)
+        await link.sleep(0.005)
     order = {n: k for k, n in enumerate(n for c in checks for n in c.names)}
     results = sorted(ctx.results, key=lambda r: order[r.name])
-    return Report(link.node, results, link.now() - t0, ctx.rot_offset)
+    return Report(link.node, results, link.now() - t0, ctx.rot_offset, lost=lost)

@@ -24,6 +24,8 @@ def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-
     assert set(doc["tip_error_mm"]["full"]) == {"I/ij", "I/fdc-pd"}
     assert set(doc["tip_error_mm"]["reduced"]) == {"I/ij", "I/fdc-pd"}
     assert doc["control_steps"] > 100
+    for k in ("tip_error_max_relative_difference", "tip_error_max_relative_difference_1ppm"):
+        assert 0 <= doc[k] < 1, k
 
 
 def test_bench_rejects_bad_arguments() -> None:

@@ -8,38 +8,44 @@ code 1, never a traceback.
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from collections.abc import Sequence
 
-from hil.cli import (
-    bench_cmd,
-    campaign_cmd,
-    conformance_cmd,
-    rig_cmd,
-    run_cmd,
-    scenarios_cmd,
-    study_cmd,
-)
+from hil.cli.commands import COMMANDS
 from hil.cli.validate import OneLineErrorParser
 from protocol.errors import IcddrError
 
-SUBCOMMANDS = (run_cmd, rig_cmd, study_cmd, conformance_cmd, scenarios_cmd, bench_cmd, campaign_cmd)
 
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line; with ``only``, that command's options alone are defined (its
+    module imported), the others listed by name and help."""
     parser = OneLineErrorParser(
         prog="python -m hil",
         description="IC DDR hardware-in-the-loop emulator over CAN (Kim, Imperial College, 1991).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks (default off)")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=OneLineErrorParser)
-    for mod in SUBCOMMANDS:
-        mod.register(sub)
+    for name, (module, help_text) in COMMANDS.items():
+        if only is None or name == only:
+            importlib.import_module(f"hil.cli.{module}").register(sub)
+        else:
+            sub.add_parser(name, help=help_text)
     return parser
 
 
+def _command_in(argv: Sequence[str]) -> str | None:
+    """The subcommand ``argv`` names, if any (the first word that is not an option)."""
+    for word in argv:
+        if not word.startswith("-"):
+            return word if word in COMMANDS else None
+    return None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = _command_in(argv)
+    parser = build_parser(command) if command is not None else build_parser("")
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

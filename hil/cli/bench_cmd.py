@@ -23,6 +23,7 @@ from axis_fw import batch, quiet_cycle
 from axis_fw.firmware import AxisFirmware
 from hil import quiet_run
 from hil.campaign import RunSpec, check_override, run_one
+from hil.cli.commands import help_of
 from hil.physical import RigParams
 from hil.plant import Plant
 from hil.rig import PLANT_STEP_TICKS, Rig
@@ -35,7 +36,7 @@ CYCLE_S = SLICES_PER_CYCLE * TICK_S
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("bench", help="real-time factors (full and reduced fidelity) and per-part costs",
+    p = sub.add_parser("bench", help=help_of("bench"),
                        description="Measure the real-time factor of the default experiment in "
                        "lockstep at full and at reduced fidelity, and the cost of each part (axis "
                        "cycle, plant cycle, master step, bus-model frame): medians of several runs, "
@@ -103,6 +104,19 @@ def quiet_cycle_us(movements: str = "I") -> dict[str, float]:
         quiet_run._slices = kernel
     return {"us": quiet[0] / max(1, quiet[1]) * SLICES_PER_CYCLE * 1e6,
             "share": quiet[1] / (row.virtual_s / TICK_S)}
+
+
+def perturbed_tip_difference(full: dict[str, float], movements: str, seed: int = 0) -> float:
+    """How much the tip errors move for a change far below the reduced mode's: the largest
+    relative difference between the full-fidelity run's tip errors (``full``) and those of a
+    full-fidelity run whose shoulder inertia I1 (Table 3.1) is one part per million larger. The
+    FDC errors are a few resolver counts at the tip, so their maxima move by whole counts as soon
+    as any reading rounds the other way; this is the yardstick for
+    ``tip_error_max_relative_difference``."""
+    row = run_one(RunSpec(None, (("arm.I1", 1.0 + 1e-6), ("movements", movements)), seed))
+    if row.error:
+        raise RuntimeError(f"the perturbed experiment failed: {row.error}")
+    return max(abs(row.tip_error_mm[k] - v) / v for k, v in full.items())
 
 
 # ------------------------------------------------------------------------------ the parts
@@ -265,6 +279,7 @@ def run(args: argparse.Namespace) -> int:
     steps = runs["full"][0]["control_steps"]
     tips = {fid: runs[fid][0]["tip_error_mm"] for fid in runs}
     rel = max(abs(tips["reduced"][k] - v) / v for k, v in tips["full"].items())
+    sens = perturbed_tip_difference(tips["full"], args.movements)
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["full"]["virtual_s"] / CYCLE_S
@@ -287,6 +302,7 @@ def run(args: argparse.Namespace) -> int:
         "experiment": med,
         "tip_error_mm": tips,
         "tip_error_max_relative_difference": rel,
+        "tip_error_max_relative_difference_1ppm": sens,
         "movements": args.movements,
         "repeats": args.repeats,
         "micro_repeats": args.micro_repeats,
@@ -295,7 +311,8 @@ def run(args: argparse.Namespace) -> int:
     doc["bench_wall_s"] = time.perf_counter() - t_start
     for k in ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "quiet_cycle_us",
               "plant_cycle_us",
-              "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference"):
+              "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference",
+              "tip_error_max_relative_difference_1ppm"):
         print(f"{k:<36} {doc[k]:10.3f}")
     if args.json_path:
         with open(args.json_path, "w") as f:

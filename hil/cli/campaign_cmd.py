@@ -9,10 +9,11 @@ import time
 from typing import Any
 
 from hil.campaign import grid, parse_seeds, parse_set, run_campaign, table
+from hil.cli.commands import help_of
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("campaign", help="run a grid of seeded runs on every core or a Dask cluster",
+    p = sub.add_parser("campaign", help=help_of("campaign"),
                        description="Run scenarios x seeds x parameter overrides, each run independent "
                        "and seeded, on a local process pool or a Dask cluster, and write one table "
                        "of results (one row per run, the same however it was scheduled).")

@@ -13,6 +13,7 @@ import sys
 import time
 from typing import Any
 
+from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args
 from hil.cli.validate import output_file
 from hil.conformance import Report, all_names, run_embedded, run_on_bus
@@ -20,7 +21,7 @@ from hil.conformance import Report, all_names, run_embedded, run_on_bus
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
-        "conformance", help="check a node against the protocol (SPEC.md): CiA 301, CiA 402, timing",
+        "conformance", help=help_of("conformance"),
         description="Run the named conformance checks against one node and print what each "
         "measured and the limit it was held to. With --interface virtual and no --channel the node "
         "is our emulated axis, in this process, in lockstep virtual time; otherwise the node on that "

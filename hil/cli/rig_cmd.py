@@ -10,6 +10,7 @@ import threading
 from typing import Any
 
 from hil.buses import can_log, node_buses
+from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
 from hil.cli.validate import bounded_float, output_file
 from hil.physical import RigParams
@@ -30,7 +31,7 @@ MAX_DURATION_S = 1e6
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
-        "rig", help="run the emulated axes + plant alone, for a master in another process",
+        "rig", help=help_of("rig"),
         description="Serve the two emulated axes and the plant on a CAN bus, each axis on its own "
         "python-can bus, for `python -m hil run --external-rig` in another process (or any CANopen "
         "master). In real time (optionally slowed by --time-scale) the rig answers frames as they "

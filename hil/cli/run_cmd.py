@@ -18,15 +18,13 @@ import time
 from pathlib import Path
 from typing import Any
 
+from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
 from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file
 from hil.physical import RigParams
-from hil.report import output, results
-from hil.report.run import run_chapter5_session
 from hil.report.status import StatusLine
 from hil.rig import Rig
 from hil.session import SessionConfig, run_session
-from master.chapter5 import Chapter5Config
 from master.experiment import Experiment, ExperimentConfig, MovementResult
 from master.master import Master
 from master.rtstats import RtStats
@@ -57,7 +55,7 @@ def _movements(text: str) -> tuple[str, ...]:
 
 def register(sub: Any) -> None:
     p = sub.add_parser(
-        "run", help="run rig and master (Table 5.5 movements, Table 5.6)",
+        "run", help=help_of("run"),
         description="Commission both axes, then drive the Table 5.5 movements with the axis-local "
         "IJ controller and with full dynamic compensation in the master; print Table 5.6. The rig "
         "runs in this process (lockstep, or --realtime), or elsewhere (--external-rig: `python -m "
@@ -148,6 +146,12 @@ def run(args: argparse.Namespace) -> int:
 
 def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     """The chapter-5 job in this process, with its report."""
+    # here, not at the top: the report and the identification (SciPy's statistics) cost a
+    # second to import, which the movements job (a master in the CI's VM) need not pay
+    from hil.report import output, results
+    from hil.report.run import run_chapter5_session
+    from master.chapter5 import Chapter5Config
+
     rate = args.rate
     out_dir = args.out if args.out is not None else Path("runs") / time.strftime(
         "%Y%m%dT%H%M%SZ", time.gmtime())

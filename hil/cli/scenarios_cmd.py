@@ -7,10 +7,11 @@ import os
 from typing import Any
 
 from hil import scenario
+from hil.cli.commands import help_of
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("scenarios", help="list the fault scenarios (run one: run --scenario PATH)",
+    p = sub.add_parser("scenarios", help=help_of("scenarios"),
                        description="List the seeded fault scenarios of hil/scenarios/, one line each: "
                        "file, name and what it checks. Run one with `python -m hil run --scenario "
                        "PATH`; it exits 0 only if the scenario's expected outcome holds.")

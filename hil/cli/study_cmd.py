@@ -7,6 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from hil.cli.commands import help_of
 from hil.cli.validate import (
     OneLineErrorParser,
     bounded_float,
@@ -27,7 +28,7 @@ DEFAULT_OUT = _CHECKOUT / "docs" if (_CHECKOUT / "pyproject.toml").is_file() els
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("study", help="simulation studies of chapters 3 and 4",
+    p = sub.add_parser("study", help=help_of("study"),
                        description="Simulation studies of the thesis's chapters 3 (identification) "
                        "and 4 (control), on the continuous model Eq 2-65 with the Table 3.3 Θ.")
     ss = p.add_subparsers(dest="study", required=True, metavar="STUDY",

@@ -313,7 +313,7 @@ def run(args: argparse.Namespace) -> int:
               "plant_cycle_us",
               "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference",
               "tip_error_max_relative_difference_1ppm"):
-        print(f"{k:<36} {doc[k]:10.3f}")
+        print(f"{k:<40} {doc[k]:10.3f}")
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump(doc, f, indent=2)

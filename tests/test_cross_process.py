@@ -25,6 +25,7 @@ from hil.cli.run_cmd import _rt_stats
 from hil.rig import Rig
 from hil.rig_server import serve_lockstep
 from hil.session import SessionConfig, run_session
+from master.lockstep import GrantingClock
 from master.master import Master
 from protocol import timegrant as tg
 from protocol.timing import TICK_HZ
@@ -199,7 +200,6 @@ def test_conformance_ends_when_the_rig_stops_answering() -> None:
     from hil.conformance.embedded import LOCKSTEP_STEP_S
     from hil.conformance.link import NodeLink
     from hil.conformance.suite import all_names, run_checks
-    from master.lockstep import GrantingClock
 
     ch = fresh_virtual_channel()
     buses = [can.Bus(interface="virtual", channel=ch) for _ in range(2)]
@@ -229,16 +229,43 @@ def test_conformance_ends_when_the_rig_stops_answering() -> None:
     assert [c.name for c in report.checks] == all_names()
 
 
+def _grant_steps(buses: list[can.BusABC], master_bus: can.BusABC, steps: int,
+                 **clock_args: float) -> tuple[list[int], list[int], GrantingClock]:
+    """A rig on ``buses`` served in a thread; the master's clock on ``master_bus`` connects and
+    sleeps ``steps`` times by 5 ms. Returns the rig's tick after each sleep, what
+    ``serve_lockstep`` returned (in a list, once it has), and the clock. Shuts the buses down."""
+    import asyncio
+
+    served: list[int] = []
+    try:
+        rig = Rig(buses, seed=0)
+        th = threading.Thread(target=lambda: served.append(serve_lockstep(rig, 60.0)), daemon=True)
+        th.start()
+        granting = GrantingClock(master_bus, **clock_args)
+
+        async def grants() -> list[int]:
+            await granting.connect()
+            reached = []
+            for k in range(1, steps + 1):
+                await granting.sleep_until(k * 0.005)
+                reached.append(rig.now)
+            granting.close()
+            return reached
+
+        reached = asyncio.run(grants())
+        th.join(timeout=10.0)
+    finally:
+        for b in (*buses, master_bus):
+            b.shutdown()
+    return reached, served, granting
+
+
 def test_a_lost_time_grant_is_sent_again() -> None:
     """A GRANT lost on one of the rig's sockets (a full receive queue) would leave both processes
     waiting on each other until their timeouts; the master sends it again after
     ``grant_retry_s`` and the exchange goes on, to the same instants (the rig answers the
     repeat without advancing twice)."""
-    import asyncio
-
     from can.interfaces.virtual import VirtualBus
-
-    from master.lockstep import GrantingClock
 
     class LosesGrant3(VirtualBus):  # type: ignore[misc]
         lost = 0
@@ -253,28 +280,8 @@ def test_a_lost_time_grant_is_sent_again() -> None:
 
     ch = fresh_virtual_channel()
     buses = [can.Bus(interface="virtual", channel=ch), LosesGrant3(channel=ch)]
-    master_bus = can.Bus(interface="virtual", channel=ch)
-    served: list[int] = []
-    try:
-        rig = Rig(buses, seed=0)
-        th = threading.Thread(target=lambda: served.append(serve_lockstep(rig, 60.0)), daemon=True)
-        th.start()
-        granting = GrantingClock(master_bus, grant_timeout_s=60.0, grant_retry_s=0.5)
-
-        async def grants() -> list[int]:
-            await granting.connect()
-            reached = []
-            for k in range(1, 6):
-                await granting.sleep_until(k * 0.005)
-                reached.append(rig.now)
-            granting.close()
-            return reached
-
-        reached = asyncio.run(grants())
-        th.join(timeout=10.0)
-    finally:
-        for b in (*buses, master_bus):
-            b.shutdown()
+    reached, served, granting = _grant_steps(buses, can.Bus(interface="virtual", channel=ch), 5,
+                                             grant_timeout_s=60.0, grant_retry_s=0.5)
     assert buses[1].lost == 1 and granting.resent >= 1
     assert reached == [k * 120 for k in range(1, 6)]  # 5 ms = 120 MSRC ticks at 24 kHz, each once
     assert served == [1 + 5]  # the first grant (connect) and five, the repeat not counted
@@ -285,35 +292,11 @@ def test_a_first_grant_that_only_one_rig_bus_saw_is_no_deadlock() -> None:
     first socket before its second is open. That copy has no twin on the second socket: the rig
     must answer it as the repeat it is, not wait for its twin there and skip the next grant (both
     processes then waited for each other until their timeouts: a CI run lost 25 minutes so)."""
-    import asyncio
-
-    from master.lockstep import GrantingClock
-
     ch = fresh_virtual_channel()
     master_bus = can.Bus(interface="virtual", channel=ch)
     first = can.Bus(interface="virtual", channel=ch)
     cid, data = tg.Grant(0, 0).encode()
     master_bus.send(can.Message(arbitration_id=cid, data=data, is_extended_id=False))
     buses = [first, can.Bus(interface="virtual", channel=ch)]  # the second opened after it
-    served: list[int] = []
-    try:
-        rig = Rig(buses, seed=0)
-        th = threading.Thread(target=lambda: served.append(serve_lockstep(rig, 60.0)), daemon=True)
-        th.start()
-        granting = GrantingClock(master_bus, grant_timeout_s=20.0, grant_retry_s=60.0)
-
-        async def grants() -> list[int]:
-            await granting.connect()
-            reached = []
-            for k in range(1, 4):
-                await granting.sleep_until(k * 0.005)
-                reached.append(rig.now)
-            granting.close()
-            return reached
-
-        reached = asyncio.run(grants())
-        th.join(timeout=10.0)
-    finally:
-        for b in (*buses, master_bus):
-            b.shutdown()
+    reached, served, _ = _grant_steps(buses, master_bus, 3, grant_timeout_s=20.0, grant_retry_s=60.0)
     assert reached == [120, 240, 360] and served == [1 + 3]

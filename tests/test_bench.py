@@ -16,7 +16,7 @@ def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-
     machine noted, the tip errors of both fidelities recorded."""
     out = tmp_path / "b.json"
     assert main(["bench", "--repeats", "1", "--micro-repeats", "1", "--movements", "I",
-                 "--json", str(out)]) == 0
+                 "--seeds", "1", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     for k in FIELDS:
         assert isinstance(doc[k], float) and 0 < doc[k] < float("inf"), k
@@ -24,10 +24,14 @@ def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-
     assert set(doc["tip_error_mm"]["full"]) == {"I/ij", "I/fdc-pd"}
     assert set(doc["tip_error_mm"]["reduced"]) == {"I/ij", "I/fdc-pd"}
     assert doc["control_steps"] > 100
-    for k in ("tip_error_max_relative_difference", "tip_error_max_relative_difference_1ppm"):
+    for k in ("tip_error_max_relative_difference", "tip_error_max_relative_difference_1ppm",
+              "tip_error_seed_mean_max_relative_difference"):
         assert 0 <= doc[k] < 1, k
+    # one seed (seed 0): its mean is seed 0's run, which the timed runs also were
+    assert doc["tip_error_seed_mean_mm"] == doc["tip_error_mm"]
 
 
 def test_bench_rejects_bad_arguments() -> None:
     assert main(["bench", "--repeats", "0"]) == 1
     assert main(["bench", "--movements", "V"]) == 1
+    assert main(["bench", "--seeds", "0"]) == 1

@@ -43,10 +43,13 @@ def register(sub: Any) -> None:
                        "with the machine noted. See docs/performance.md.")
     p.add_argument("--json", dest="json_path", default=None,
                    help="write the figures as JSON (default none)")
-    p.add_argument("--repeats", type=int, default=3,
-                   help="runs of the default experiment per fidelity (default 3; medians)")
+    p.add_argument("--repeats", type=int, default=5,
+                   help="runs of the default experiment per fidelity (default 5; medians)")
     p.add_argument("--micro-repeats", type=int, default=5,
                    help="repeats of each per-part micro-benchmark (default 5; medians)")
+    p.add_argument("--seeds", type=int, default=8,
+                   help="seeds 0..N-1 of both fidelities for the tip errors' mean over seeds "
+                   "(default 8)")
     p.add_argument("--movements", default="I+II+III+IV",
                    help="the Table 5.5 movements of the experiment (default all: the default run)")
     p.set_defaults(func=run)
@@ -117,6 +120,22 @@ def perturbed_tip_difference(full: dict[str, float], movements: str, seed: int =
     if row.error:
         raise RuntimeError(f"the perturbed experiment failed: {row.error}")
     return max(abs(row.tip_error_mm[k] - v) / v for k, v in full.items())
+
+
+def seed_mean_tips(movements: str, seeds: int) -> dict[str, dict[str, float]]:
+    """Per fidelity, each tip error's mean over seeds 0..``seeds``-1 [mm]: a figure that one
+    reading rounding the other way does not flip, as it flips the maxima of one run
+    (:func:`perturbed_tip_difference`)."""
+    means: dict[str, dict[str, float]] = {}
+    for fid in ("full", "reduced"):
+        rows = [run_one(RunSpec(None, (("fidelity", fid), ("movements", movements)), s))
+                for s in range(seeds)]
+        failed = [f"seed {r.seed}: {r.error}" for r in rows if r.error]
+        if failed:
+            raise RuntimeError(f"the experiment failed at {fid} fidelity: {'; '.join(failed)}")
+        means[fid] = {k: statistics.fmean(r.tip_error_mm[k] for r in rows)
+                      for k in rows[0].tip_error_mm}
+    return means
 
 
 # ------------------------------------------------------------------------------ the parts
@@ -260,6 +279,8 @@ def machine() -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     if args.repeats < 1 or args.micro_repeats < 1:
         raise ValueError("--repeats and --micro-repeats must be >= 1")
+    if args.seeds < 1:
+        raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
     check_override("movements", args.movements)
     t_start = time.perf_counter()
     doc: dict[str, Any] = {"machine": machine()}
@@ -280,6 +301,8 @@ def run(args: argparse.Namespace) -> int:
     tips = {fid: runs[fid][0]["tip_error_mm"] for fid in runs}
     rel = max(abs(tips["reduced"][k] - v) / v for k, v in tips["full"].items())
     sens = perturbed_tip_difference(tips["full"], args.movements)
+    means = seed_mean_tips(args.movements, args.seeds)
+    rel_means = max(abs(means["reduced"][k] - v) / v for k, v in means["full"].items())
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["full"]["virtual_s"] / CYCLE_S
@@ -303,6 +326,9 @@ def run(args: argparse.Namespace) -> int:
         "tip_error_mm": tips,
         "tip_error_max_relative_difference": rel,
         "tip_error_max_relative_difference_1ppm": sens,
+        "tip_error_seed_mean_mm": means,
+        "tip_error_seed_mean_max_relative_difference": rel_means,
+        "seeds": args.seeds,
         "movements": args.movements,
         "repeats": args.repeats,
         "micro_repeats": args.micro_repeats,
@@ -312,7 +338,8 @@ def run(args: argparse.Namespace) -> int:
     for k in ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "quiet_cycle_us",
               "plant_cycle_us",
               "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference",
-              "tip_error_max_relative_difference_1ppm"):
+              "tip_error_max_relative_difference_1ppm",
+              "tip_error_seed_mean_max_relative_difference"):
         print(f"{k:<40} {doc[k]:10.3f}")
     if args.json_path:
         with open(args.json_path, "w") as f:

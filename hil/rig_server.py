@@ -167,14 +167,12 @@ def serve_lockstep(rig: Rig, idle_timeout_s: float = DEFAULT_IDLE_TIMEOUT_S,
     last_seq: int | None = None
     while end_tick is None or rig.now < end_tick:
         g = _next_grant(rig, 0, None, idle_timeout_s, served)
-        if g.seq == last_seq and not g.end:
-            # A repeat of the grant just served (the master sent it again: an answer was lost or
-            # late; or the first GRANT, repeated until the rig answered, reached bus 0 before bus 1
-            # was open). It changes nothing, as the target is reached already, so it is answered
-            # at once: waiting for its copy on the other buses could wait for a frame they never
-            # got. Copies they did get are skipped there, being of an older sequence.
-            pass
-        else:
+        # A repeat of the grant just served (the master sent it again: an answer was lost or late;
+        # or the first GRANT, repeated until the rig answered, reached bus 0 before bus 1 was
+        # open) changes nothing, as the target is reached already, so it is answered at once:
+        # waiting for its copy on the other buses could wait for a frame they never got. Copies
+        # they did get are skipped there, being of an older sequence.
+        if g.seq != last_seq or g.end:
             for axis in range(1, n):
                 _next_grant(rig, axis, g.seq, idle_timeout_s, served)
             if g.end:

@@ -19,7 +19,7 @@ from protocol.errors import IcddrError
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
     """The whole command line; with ``only``, that command's options alone are defined (its
-    module imported), the others listed by name and help."""
+    module imported), the others listed by name and help (all of them for ``only=""``)."""
     parser = OneLineErrorParser(
         prog="python -m hil",
         description="IC DDR hardware-in-the-loop emulator over CAN (Kim, Imperial College, 1991).")
@@ -44,9 +44,7 @@ def _command_in(argv: Sequence[str]) -> str | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    command = _command_in(argv)
-    parser = build_parser(command) if command is not None else build_parser("")
-    args = parser.parse_args(argv)
+    args = build_parser(_command_in(argv) or "").parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

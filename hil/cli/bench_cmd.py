@@ -109,6 +109,11 @@ def quiet_cycle_us(movements: str = "I") -> dict[str, float]:
             "share": quiet[1] / (row.virtual_s / TICK_S)}
 
 
+def max_relative_difference(ref: dict[str, float], other: dict[str, float]) -> float:
+    """The largest |other - ref| / ref over ``ref``'s keys (tip errors by movement/scheme)."""
+    return max(abs(other[k] - v) / v for k, v in ref.items())
+
+
 def perturbed_tip_difference(full: dict[str, float], movements: str, seed: int = 0) -> float:
     """How much the tip errors move for a change far below the reduced mode's: the largest
     relative difference between the full-fidelity run's tip errors (``full``) and those of a
@@ -119,7 +124,7 @@ def perturbed_tip_difference(full: dict[str, float], movements: str, seed: int =
     row = run_one(RunSpec(None, (("arm.I1", 1.0 + 1e-6), ("movements", movements)), seed))
     if row.error:
         raise RuntimeError(f"the perturbed experiment failed: {row.error}")
-    return max(abs(row.tip_error_mm[k] - v) / v for k, v in full.items())
+    return max_relative_difference(full, row.tip_error_mm)
 
 
 def seed_mean_tips(movements: str, seeds: int) -> dict[str, dict[str, float]]:
@@ -299,10 +304,10 @@ def run(args: argparse.Namespace) -> int:
            for fid, rs in runs.items()}
     steps = runs["full"][0]["control_steps"]
     tips = {fid: runs[fid][0]["tip_error_mm"] for fid in runs}
-    rel = max(abs(tips["reduced"][k] - v) / v for k, v in tips["full"].items())
+    rel = max_relative_difference(tips["full"], tips["reduced"])
     sens = perturbed_tip_difference(tips["full"], args.movements)
     means = seed_mean_tips(args.movements, args.seeds)
-    rel_means = max(abs(means["reduced"][k] - v) / v for k, v in means["full"].items())
+    rel_means = max_relative_difference(means["full"], means["reduced"])
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["full"]["virtual_s"] / CYCLE_S

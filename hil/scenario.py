@@ -36,14 +36,13 @@ from __future__ import annotations
 import asyncio
 import math
 import random
+import tomllib
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
-
-import tomllib
 
 from axis_fw.commutation import POLE_PAIRS
 from hil.buses import can_log

@@ -234,7 +234,7 @@ class Master:
                 continue
             try:
                 msg = await asyncio.wait_for(self._rx.get_message(), left - 0.001)
-            except asyncio.TimeoutError:
+            except TimeoutError:
                 continue
             self.on_message(msg)
 

@@ -38,7 +38,7 @@ RECOVERY_SEQUENCES: int = 128
 RECOVERY_SEQUENCE_BITS: int = 11
 
 
-class ErrorState(str, Enum):
+class ErrorState(str, Enum):  # noqa: UP042 (str() and format() of the members stay as before)
     """Fault-confinement state of a node."""
 
     ACTIVE = "error-active"

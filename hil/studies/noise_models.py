@@ -36,7 +36,7 @@ def _scaled(sp: float, sv: float, sa: float) -> Model:
 def _quantised(rng: np.random.Generator, A: np.ndarray, W: np.ndarray, Acc: np.ndarray,
                dt: float) -> States:
     q = [2 * b for b in _B]  # a step of twice the bound: rounding error within ± the bound
-    return tuple(np.round(x / s) * s for x, s in zip((A, W, Acc), q))  # type: ignore[return-value]
+    return np.round(A / q[0]) * q[0], np.round(W / q[1]) * q[1], np.round(Acc / q[2]) * q[2]
 
 
 def _offset(rng: np.random.Generator, A: np.ndarray, W: np.ndarray, Acc: np.ndarray,

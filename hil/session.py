@@ -24,6 +24,7 @@ from hil.clock import LockstepClock, RealTimeClock
 from hil.embedded_bus import EmbeddedBus
 from hil.physical import RigParams
 from hil.rig import Rig
+from master import drives
 from master.clock import Clock, WallClock
 from master.lockstep import GrantingClock
 from master.master import Master
@@ -51,6 +52,21 @@ class SessionConfig:
     time_scale: float = 1.0
     #: the master waits this long after SYNC for the FEEDBACKs [s]
     feedback_window_s: float = FEEDBACK_WINDOW_US * 1e-6
+    #: the emulated drive profile (``icddr`` or ``generic``, ``hil.rig.Rig(profile=...)``)
+    profile: str = "icddr"
+    #: the bus description the master starts the drives from (None: the profile's shipped one,
+    #: ``protocol/buses/<profile>.toml``; profile "none": no description, SPEC.md's axes)
+    drives: drives.Bus | None = None
+
+    def bus(self) -> drives.Bus | None:
+        if self.drives is not None or self.profile == "none":
+            return self.drives
+        return drives.load(drives.builtin(self.profile))
+
+
+def _rig_kw(cfg: SessionConfig) -> dict[str, str]:
+    """The rig's profile option (the icddr rig is built as before)."""
+    return {} if cfg.profile in ("icddr", "none") else {"profile": cfg.profile}
 
 
 def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],
@@ -63,10 +79,11 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
     if cfg.interface == "virtual" and cfg.channel is None and not cfg.realtime:
         return _run_embedded(cfg, job, started)
     with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
-        rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None)
+        rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None,
+                  **_rig_kw(cfg))
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
-        mst = Master(buses[2], clock, node_ids=rig.node_ids, period_s=cfg.period_s,
-                     feedback_window_s=cfg.feedback_window_s)
+        mst = Master(buses[2], clock, period_s=cfg.period_s,
+                     feedback_window_s=cfg.feedback_window_s, drives=cfg.bus())
         if cfg.realtime:
             mst.measure_realtime()
         if started is not None:
@@ -82,9 +99,9 @@ def _run_embedded(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
     with can_log(cfg.log_path) as log:
         bus = EmbeddedBus(log=log.on_message_received if log else None)
         try:
-            rig = Rig(bus.axis_buses(), cfg.params, seed=cfg.seed, bus_model=bus)
-            mst = Master(bus.master_bus, LockstepClock(rig), node_ids=rig.node_ids,
-                         period_s=cfg.period_s, feedback_window_s=cfg.feedback_window_s)
+            rig = Rig(bus.axis_buses(), cfg.params, seed=cfg.seed, bus_model=bus, **_rig_kw(cfg))
+            mst = Master(bus.master_bus, LockstepClock(rig), period_s=cfg.period_s,
+                         feedback_window_s=cfg.feedback_window_s, drives=cfg.bus())
             if started is not None:
                 started(mst)
             return asyncio.run(_master_main(mst, rig, job))
@@ -105,7 +122,8 @@ def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
         else:
             granting = None
             clock, bus = WallClock(cfg.time_scale), buses[0]
-        mst = Master(bus, clock, period_s=cfg.period_s, feedback_window_s=cfg.feedback_window_s)
+        mst = Master(bus, clock, period_s=cfg.period_s, feedback_window_s=cfg.feedback_window_s,
+                     drives=cfg.bus())
         if not cfg.lockstep:
             mst.measure_realtime()
         if started is not None:

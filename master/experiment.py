@@ -90,14 +90,28 @@ class Experiment:
             design_axis_ij(th.t1, th.t4, rate, self.cfg.ij_natural_hz),
             design_axis_ij(th.t3, th.t5, rate, self.cfg.ij_natural_hz))
         for nid, c in zip(self.nodes, coeffs):
+            drive = self.master.axes[nid].drive
+            if drive is not None and not drive.has("tuning"):
+                continue  # no 0x2001..0x2004: the drive's own limits (0x6072) and position loop
             await self.master.write(nid, Ix.DEMAND_LIMIT, self.cfg.demand_limit)
             for sub, v in enumerate(c, start=1):
                 await self.master.write(nid, Ix.IJ, v, sub)
 
     async def commission(self, timeout_s: float = 15.0) -> dict[int, int]:
         """RotOffset commissioning (CALIBRATE mode), one axis at a time so that the swings of one
-        do not keep the other ringing; returns RotOffset per node."""
+        do not keep the other ringing; returns RotOffset per node. A drive without mode -2 found
+        its commutation itself at its first enable; one whose description asks for homing is
+        homed (CiA 402 mode 6) instead."""
         mst = self.master
+        own = [n for n in self.nodes if mst.axes[n].drive is not None
+               and not mst.axes[n].drive.has("mode-2")]  # type: ignore[union-attr]
+        for nid in own:
+            drive = mst.axes[nid].drive
+            if drive is not None and drive.reference == "homing":
+                await mst.home(nid)
+            self._modes.pop(nid, None)
+        if own:
+            return {}
         for nid in self.nodes:
             await self.mode(nid, Mode.NO_MODE)
         for nid in self.nodes:
@@ -132,8 +146,8 @@ class Experiment:
         await mst.sleep(0.002)
         start = mst.next_counter
         for nid, a in zip(self.nodes, target_rad):
-            mst.send(m.Move(nid, int(round(a * COUNTS_PER_RAD)), int(round(duration_s * 1000)),
-                            start_counter=start))
+            await mst.move(nid, int(round(a * COUNTS_PER_RAD)), int(round(duration_s * 1000)),
+                           start_counter=start)
         await mst.sleep(0.002)
         return start
 

@@ -38,7 +38,6 @@ from master.ij_design import design_axis_ij, place_axis_ij
 from master.master import Master
 from master.models import Theta
 from master.trajectories import cycloid
-from protocol import messages as m
 from protocol.cia402 import Mode
 from protocol.dictionary import Ix
 
@@ -110,8 +109,8 @@ async def trial(mst: Master, nodes: tuple[int, int], joint: int, start_rad: floa
     other = 1 - joint
     await _cycles(mst, REST_S)
     counter = mst.next_counter
-    mst.send(m.Move(nodes[joint], int(round(target_rad * COUNTS_PER_RAD)),
-                    int(round(TRIAL_S * 1000)), start_counter=counter))
+    await mst.move(nodes[joint], int(round(target_rad * COUNTS_PER_RAD)),
+                   int(round(TRIAL_S * 1000)), start_counter=counter)
     n = int(round((TRIAL_S + SETTLE_S) / mst.period_s))
     err = 0.0
     exc = 0.0

@@ -28,17 +28,22 @@ from typing import Any, TypeVar
 import can
 import canopen
 
+from master import startup
 from master.clock import Clock
+from master.drives import Bus, Drive
 from master.rtstats import RtStats
 from master.sdo_client import SdoClient
+from master.startup import PdoLink, StartupError
 from protocol import messages as m
 from protocol.cia402 import (
     CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
+    CW_NEW_SETPOINT,
     CW_SHUTDOWN,
     CW_SWITCH_ON,
     DriveState,
     Mode,
+    Status,
     state_of,
 )
 from protocol.dictionary import DEVICE_TYPE, PROTOCOL_VERSION, AxisFlag, Ix
@@ -83,6 +88,13 @@ class RemoteAxis:
     prev_position: int | None = None  #: position of the FEEDBACK before the last [counts]
     sync_position: int | None = None  #: position of the last fresh FEEDBACK [counts]
     frozen_syncs: int = 0  #: consecutive fresh FEEDBACKs with that same position under a large demand
+    drive: Drive | None = None  #: its description (None: the IC DDR axis of SPEC.md)
+    od: Any = None  #: its object dictionary (from its EDS)
+    #: the PDOs read back from a drive that is not an IC DDR axis (None: the DBC's frames)
+    link: PdoLink | None = None
+    #: the demand last sent to a drive without 0x2012 (demand applied) [controller counts]
+    demand: int = 0
+    sdo_timeout_s: float = SDO_TIMEOUT_S  #: one SDO exchange [s]
 
     @property
     def position(self) -> int | None:
@@ -104,12 +116,27 @@ class Master:
     def __init__(self, bus: can.BusABC, clock: Clock, node_ids: Sequence[int] = (1, 2),
                  period_s: float = 0.01, heartbeat_ms: int = DEFAULT_HEARTBEAT_MS,
                  eds_path: str | None = None, feedback_window_s: float = FEEDBACK_WINDOW_US * 1e-6,
-                 on_frame: Callable[[m.Frame], None] | None = None) -> None:
+                 on_frame: Callable[[m.Frame], None] | None = None,
+                 drives: Bus | None = None) -> None:
         self.bus = bus
         self.clock = clock
         self.od = canopen.objectdictionary.import_od(eds_path or default_eds())
-        self.axes = {nid: RemoteAxis(nid, SdoClient(nid, self.send_raw, self.sleep, clock.now))
+        #: the bus description (None: IC DDR axes as SPEC.md describes them, ``node_ids``)
+        self.drives = drives
+        if drives is not None:
+            node_ids = drives.node_ids
+        self.axes = {nid: RemoteAxis(nid, SdoClient(nid, self.send_raw, self.sleep, clock.now),
+                                     od=self.od)
                      for nid in node_ids}
+        ods: dict[str, Any] = {}
+        for d in drives.drives if drives is not None else ():
+            ax = self.axes[d.node_id]
+            ax.drive, ax.sdo_timeout_s = d, d.timing.sdo_timeout_s
+            if d.eds not in ods:
+                ods[d.eds] = canopen.objectdictionary.import_od(d.eds)
+            ax.od = ods[d.eds]
+        #: per CAN id from a drive with read-back PDOs: its TPDO (None: a PDO id the master ignores)
+        self._pdo_rx: dict[int, tuple[RemoteAxis, Any]] = {}
         self.period_s = period_s
         self.feedback_window_s = feedback_window_s
         self.heartbeat_s = heartbeat_ms / 1000.0
@@ -199,7 +226,30 @@ class Master:
             raise BusError(f"send of id 0x{can_id:03X} failed: {exc}") from exc
 
     def send(self, frame: m.Frame) -> None:
+        if self._pdo_rx and isinstance(frame, (m.Demand, m.Control)):
+            ax = self.axes.get(frame.node)
+            if ax is not None and ax.link is not None:
+                if isinstance(frame, m.Demand):
+                    self._send_demand(ax, frame.voltage)
+                else:
+                    self.control(frame.node, frame.controlword)
+                return
         self.send_raw(*m.encode(frame))
+
+    def _send_rpdo(self, ax: RemoteAxis) -> None:
+        """The drive's RPDO as read back, with the values the master holds."""
+        assert ax.link is not None
+        self.send_raw(*ax.link.frame())
+
+    def _send_demand(self, ax: RemoteAxis, voltage: int) -> None:
+        """A controller demand [counts] to a drive in cyclic synchronous torque: 0x6071 in the
+        drive's unit (``demand_scale`` controller counts per unit), clipped to I16."""
+        assert ax.link is not None and ax.drive is not None
+        unit = int(round(voltage / ax.drive.demand_scale))
+        unit = max(-32768, min(32767, unit))
+        ax.demand = int(round(unit * ax.drive.demand_scale))
+        ax.link.set(startup.TARGET_TORQUE, unit)
+        self._send_rpdo(ax)
 
     def _send_sync(self, counter: int) -> None:
         """SYNC with ``counter`` (1..240), encoded once per counter."""
@@ -241,6 +291,9 @@ class Master:
     def on_message(self, msg: can.Message) -> None:
         if msg.is_error_frame or msg.is_remote_frame or msg.is_extended_id:
             return
+        if self._pdo_rx and msg.arbitration_id in self._pdo_rx:
+            self._on_pdo(*self._pdo_rx[msg.arbitration_id], bytes(msg.data))
+            return
         frame = self._decoded(msg.arbitration_id, bytes(msg.data))
         if frame is None:
             return
@@ -271,6 +324,30 @@ class Master:
         axis = self.axes.get(frame.node)  # type: ignore[union-attr]
         if axis is not None:
             handler(axis, frame)
+
+    def _on_pdo(self, ax: RemoteAxis, pdo: Any, data: bytes) -> None:
+        """A TPDO of a drive with read-back PDOs, unpacked from its mapping. Without the SYNC
+        echo it belongs to the SYNC it follows (CiA 301): the FEEDBACK of SYNC ``_sync_counter``."""
+        if pdo is None:
+            return  # a PDO id of that node the master does not use (an RPDO, an unused TPDO)
+        values = pdo.unpack(data)
+        if values is None:
+            self.rx_malformed += 1
+            return
+        link = ax.link
+        assert link is not None and ax.drive is not None
+        sw = values.get((startup.STATUSWORD, 0))
+        if sw is not None:
+            link.statusword = sw
+        pos = values.get((startup.POSITION_ACTUAL, 0))
+        if pos is None or pdo is not link.feedback:
+            return
+        scaled = pos if ax.drive.counts_per_rev == 65536 else int(round(
+            pos * 65536 / ax.drive.counts_per_rev))
+        frame = m.Feedback(ax.node_id, link.statusword, scaled, self._sync_counter, 0)
+        if self._on_frame is not None:
+            self._on_frame(frame)
+        self._on_feedback(ax, frame)
 
     def _on_sdo(self, axis: RemoteAxis, frame: m.SdoFrame) -> None:
         if not frame.to_node:
@@ -316,22 +393,23 @@ class Master:
         await self.sleep_until(self.clock.now() + dt_s)
 
     # ------------------------------------------------------------------ SDO with the EDS's types
-    def _var(self, index: int, subindex: int) -> Any:
-        obj = self.od[index]
+    def _var(self, index: int, subindex: int, node: int | None = None) -> Any:
+        od = self.axes[node].od if node is not None else self.od
+        obj = od[index]
         return obj if isinstance(obj, canopen.objectdictionary.ODVariable) else obj[subindex]
 
     async def read(self, node: int, index: int, subindex: int = 0) -> Any:
-        """Upload one entry, typed by the EDS (retried on a timeout: :meth:`_retrying`)."""
-        sdo = self.axes[node].sdo
-        data = await self._retrying(lambda: sdo.upload(index, subindex, SDO_TIMEOUT_S))
-        return self._var(index, subindex).decode_raw(data)
+        """Upload one entry, typed by the node's EDS (retried on a timeout: :meth:`_retrying`)."""
+        ax = self.axes[node]
+        data = await self._retrying(lambda: ax.sdo.upload(index, subindex, ax.sdo_timeout_s))
+        return self._var(index, subindex, node).decode_raw(data)
 
     async def write(self, node: int, index: int, value: Any, subindex: int = 0) -> None:
         """Download one entry, typed by the EDS (retried on a timeout: every entry the master
         writes is a value, so writing it twice is writing it once)."""
-        raw = self._var(index, subindex).encode_raw(value)
-        sdo = self.axes[node].sdo
-        await self._retrying(lambda: sdo.download(index, subindex, raw, SDO_TIMEOUT_S))
+        raw = self._var(index, subindex, node).encode_raw(value)
+        ax = self.axes[node]
+        await self._retrying(lambda: ax.sdo.download(index, subindex, raw, ax.sdo_timeout_s))
 
     async def _retrying(self, transfer: Callable[[], Awaitable[_T]]) -> _T:
         """Run an SDO transfer; one that times out (a request or response lost on the bus) is
@@ -352,7 +430,11 @@ class Master:
 
     async def discover(self, timeout_s: float = DISCOVERY_TIMEOUT_S) -> None:
         """NMT RESET_COMM to all; every axis must boot up, be a CiA 402 drive and speak our
-        protocol major (0x1018:03); then the cycle period (0x1006) is written."""
+        protocol major (0x1018:03); then the cycle period (0x1006) is written. With a bus
+        description, :meth:`_start_up` instead (CiA 302 style: identity, PDOs read back)."""
+        if self.drives is not None:
+            return await self._start_up(timeout_s if timeout_s != DISCOVERY_TIMEOUT_S
+                                        else self.drives.bootup_s)
         self.operating = False
         for ax in self.axes.values():
             ax.booted = False
@@ -373,15 +455,71 @@ class Master:
                                     f"master {PROTOCOL_VERSION[0]}.{PROTOCOL_VERSION[1]}")
             await self.write(ax.node_id, Ix.CYCLE_PERIOD, int(round(self.period_s * 1e6)))
 
+    async def _start_up(self, timeout_s: float) -> None:
+        """Start-up from the bus description (``master.startup``): NMT RESET_COMM, boot-up of every
+        drive within its boot-up time, then per drive its identity, the cycle period, its start-up
+        SDO writes, its supported modes and its PDOs (read back; set up where writable)."""
+        self.operating = False
+        for ax in self.axes.values():
+            ax.booted = False
+        self.nmt(NmtCommand.RESET_COMM)
+        deadline = self.clock.now() + timeout_s
+        while not all(ax.booted for ax in self.axes.values()) and self.clock.now() < deadline:
+            await self.sleep(0.001)
+        for ax in self.axes.values():
+            if not ax.booted:
+                raise StartupError(f"node {ax.node_id}: no boot-up within {timeout_s:g} s of NMT "
+                                   "reset communication (the description's bootup_s)")
+        self._pdo_rx.clear()
+        for ax in self.axes.values():
+            assert ax.drive is not None
+            await self._start_up_drive(ax, ax.drive)
+
+    async def _start_up_drive(self, ax: RemoteAxis, drive: Drive) -> None:
+        nid = ax.node_id
+
+        async def read(index: int, sub: int) -> Any:
+            return await self.read(nid, index, sub)
+
+        async def write(index: int, sub: int, value: Any) -> None:
+            await self.write(nid, index, value, sub)
+
+        await startup.check_identity(nid, drive, read)
+        if Ix.CYCLE_PERIOD in ax.od:
+            await self.write(nid, Ix.CYCLE_PERIOD, int(round(self.period_s * 1e6)))
+        for w in drive.sdo:
+            await self.write(nid, w.index, w.value, w.subindex)
+        await startup.check_modes(nid, drive, read)
+        pdos = await startup.read_all_pdos(nid, ax.od, read)
+        if drive.icddr:
+            startup.check_icddr(nid, pdos)
+            return
+        link = await startup.set_up(nid, drive, ax.od, pdos, read, write)
+        for key in link.rpdo.objects:  # what the RPDO will carry until the master changes it
+            link.values[key] = int(await self.read(nid, *key)) if key[0] != startup.CONTROLWORD else 0
+        if drive.max_torque is not None:
+            await self.write(nid, startup.MAX_TORQUE, drive.max_torque)
+        ax.link = link
+        for base in range(0x180, 0x580, 0x80):  # every PDO id of the node: TPDO or ignored
+            self._pdo_rx[base + nid] = (ax, link.tpdos.get(base + nid))
+
     # ------------------------------------------------------------------ CiA 402
     def control(self, node: int, controlword: int) -> None:
+        ax = self.axes.get(node)
+        if ax is not None and ax.link is not None:
+            ax.link.set(startup.CONTROLWORD, controlword)
+            self._send_rpdo(ax)
+            return
         self.send(m.Control(node, controlword))
 
     async def drive_state(self, node: int) -> DriveState | None:
         return drive_state_of(await self.read(node, Ix.STATUSWORD))
 
     async def enable(self) -> None:
-        """NMT START, then every drive to OPERATION ENABLED (shutdown, switch on, enable)."""
+        """NMT START, then every drive to OPERATION ENABLED (shutdown, switch on, enable). Each
+        transition is read back over SDO after 2 ms and then every ms until the drive's
+        transition time (``enable_s`` for the last: a drive may find its commutation then); a
+        drive that does not get there is reported with the controlword and the statusword."""
         self.nmt(NmtCommand.START)
         await self.sleep(0.002)
         for cw, want in ((CW_SHUTDOWN, DriveState.READY_TO_SWITCH_ON),
@@ -389,18 +527,119 @@ class Master:
                          (CW_ENABLE_OPERATION, DriveState.OPERATION_ENABLED)):
             for nid in self.axes:
                 self.control(nid, cw)
+            t0 = self.clock.now()
             await self.sleep(0.002)
-            for nid in self.axes:
-                got = await self.drive_state(nid)
+            for nid, ax in self.axes.items():
+                limit = 0.002
+                if ax.drive is not None:
+                    t = ax.drive.timing
+                    limit = t.enable_s if want is DriveState.OPERATION_ENABLED else t.transition_s
+                while True:
+                    sw = int(await self.read(nid, Ix.STATUSWORD))
+                    got = drive_state_of(sw)
+                    if got is want or self.clock.now() - t0 >= limit - 1e-9:
+                        break
+                    await self.sleep(0.001)
                 if got is not want:
                     raise ProtocolError(f"axis {nid}: controlword 0x{cw:04X} left the drive in "
-                                        f"{got.name if got else 'an unknown state'}, not {want.name}")
+                                        f"{got.name if got else 'an unknown state'} (statusword "
+                                        f"0x{sw:04X}), not {want.name}")
         for ax in self.axes.values():
             ax.booted = False
         self.operating = True
 
+    def mode_for(self, node: int, mode: Mode) -> int | None:
+        """The drive's mode for one the chapter-5 code asks for: mode -1 is the description's FDC
+        mode, profile position its IJ mode; None where the drive has no such mode."""
+        drive = self.axes[node].drive
+        if drive is None or drive.icddr:
+            return int(mode)
+        if mode is Mode.CYCLIC_VOLTAGE:
+            return drive.fdc_mode
+        if mode is Mode.PROFILE_POSITION:
+            return drive.ij_mode
+        if mode is Mode.COMMISSIONING:
+            return -2 if drive.has("mode-2") else None
+        return None  # no mode 0 in CiA 402: the drive keeps its mode, at zero demand
+
     async def set_mode(self, node: int, mode: Mode) -> None:
+        ax = self.axes[node]
+        value = self.mode_for(node, mode)
+        if ax.link is not None:
+            if mode is Mode.COMMISSIONING and value is None:
+                raise ProtocolError(f"axis {node}: the description gives it no mode -2 "
+                                    "(it finds its commutation itself)")
+            self._send_demand(ax, 0)
+            if value is not None:
+                if ax.link.set(startup.TARGET_POSITION, ax.position or 0):
+                    self._send_rpdo(ax)
+                await self.write(node, Ix.MODES, value)
+            return
         await self.write(node, Ix.MODES, int(mode))
+
+    async def move(self, node: int, target: int, duration_ms: int, start_counter: int = 0) -> None:
+        """A move to ``target`` [counts] in ``duration_ms``: the MOVE frame to an IC DDR axis;
+        profile position to another drive (0x6081, 0x6083, 0x6084 over SDO for a cycloid's peak
+        velocity 2 D / T and acceleration 2 pi D / T^2 (Eq 5-3), then 0x607A with controlword bit
+        4 (new set-point) and bit 5 (change at once) until statusword bit 12 acknowledges it)."""
+        ax = self.axes[node]
+        if ax.link is None:
+            self.send(m.Move(node, target, duration_ms, start_counter))
+            return
+        drive = ax.drive
+        assert drive is not None
+        scale = drive.counts_per_rev / 65536
+        dist = abs(target - (ax.position or 0)) * scale
+        t_s = duration_ms / 1000
+        vel = max(1, int(round(2 * dist / t_s)))
+        acc = max(1, int(round(2 * math.pi * dist / t_s ** 2)))
+        await self.write(node, startup.PROFILE_VELOCITY, vel)
+        await self.write(node, startup.PROFILE_ACC, acc)
+        await self.write(node, startup.PROFILE_DEC, acc)
+        ax.link.set(startup.TARGET_POSITION, int(round(target * scale)))
+        await self._handshake(ax, CW_ENABLE_OPERATION | CW_NEW_SETPOINT | 0x20,
+                              Status.MODE_BIT12, "set-point acknowledge")
+
+    async def _handshake(self, ax: RemoteAxis, cw: int, bit: int, what: str) -> None:
+        """Controlword ``cw`` until the statusword (over SDO) shows ``bit``, then bit 4 back to 0."""
+        assert ax.drive is not None
+        self.control(ax.node_id, cw)
+        t_end = self.clock.now() + max(ax.drive.timing.transition_s, 0.01)
+        while not int(await self.read(ax.node_id, Ix.STATUSWORD)) & bit:
+            if self.clock.now() > t_end:
+                raise ProtocolError(f"axis {ax.node_id}: controlword 0x{cw:04X} got no {what} "
+                                    "(statusword bit 12)")
+            await self.sleep(0.001)
+        self.control(ax.node_id, cw & ~CW_NEW_SETPOINT)
+
+    async def home(self, node: int) -> None:
+        """Homing (CiA 402 mode 6) with the description's method and speeds: controlword bit 4,
+        then statusword bits 12 (attained) and 10 (target reached), or 13 (error)."""
+        ax = self.axes[node]
+        drive = ax.drive
+        assert drive is not None and drive.homing is not None and ax.link is not None
+        h = drive.homing
+        self._send_demand(ax, 0)
+        await self.write(node, Ix.MODES, 6)
+        await self.write(node, startup.HOMING_METHOD, h.method)
+        await self.write(node, startup.HOMING_SPEEDS, h.speed_switch, 1)
+        await self.write(node, startup.HOMING_SPEEDS, h.speed_zero, 2)
+        await self.write(node, startup.HOMING_ACC, h.acceleration)
+        if startup.HOME_OFFSET in ax.od:
+            await self.write(node, startup.HOME_OFFSET, h.offset)
+        self.control(node, CW_ENABLE_OPERATION | CW_NEW_SETPOINT)
+        t_end = self.clock.now() + h.timeout_s
+        while True:
+            sw = int(await self.read(node, Ix.STATUSWORD))
+            if sw & Status.MODE_BIT13:
+                raise ProtocolError(f"axis {node}: homing error (statusword 0x{sw:04X}, bit 13)")
+            if sw & Status.MODE_BIT12 and sw & Status.TARGET_REACHED:
+                break
+            if self.clock.now() > t_end:
+                raise ProtocolError(f"axis {node}: homing method {h.method} not attained within "
+                                    f"{h.timeout_s:g} s (statusword 0x{sw:04X})")
+            await self.sleep(0.01)
+        self.control(node, CW_ENABLE_OPERATION)
 
     async def safe_stop(self) -> None:
         """Leave the axes safe: drive function off (disable voltage), then NMT PRE-OPERATIONAL."""
@@ -441,7 +680,13 @@ class Master:
             self.rt.missed_deadlines += 1
         self._feedback.clear()
         for nid, f in fb.items():
-            if drive_state_of(f.statusword) in _FAULTY:
+            st = drive_state_of(f.statusword)
+            if st is not DriveState.OPERATION_ENABLED and self.operating:
+                if st in _FAULTY:
+                    raise AxisFaultError(nid, self._last_fault(nid))
+                raise ProtocolError(f"axis {nid}: statusword 0x{f.statusword:04X} left OPERATION "
+                                    f"ENABLED ({st.name if st else 'no state'}) at SYNC {counter}")
+            if st in _FAULTY:
                 raise AxisFaultError(nid, self._last_fault(nid))
         answer = counter if fb or not self._answered else self._answered
         if fb:
@@ -492,7 +737,10 @@ class Master:
         return replace(last, position=last.position + step, flags=last.flags & ~_HELD_BITS)
 
     def _check_frozen(self, ax: RemoteAxis, position: int) -> None:
-        demand = ax.last_status.demand if ax.last_status is not None else 0
+        if ax.link is not None:
+            demand = ax.demand  # no 0x2012: the demand the master sent
+        else:
+            demand = ax.last_status.demand if ax.last_status is not None else 0
         if position == ax.sync_position and abs(demand) >= self.frozen_demand:
             ax.frozen_syncs += 1
         else:

@@ -103,6 +103,7 @@ def test_malformed_frame_over_the_bus_is_counted_and_the_loop_goes_on() -> None:
 
 
 def test_discovery_checks_protocol_version(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Without a description the master refuses another protocol major (0x1018:03)."""
     import master.master
     from protocol.errors import ProtocolError
 
@@ -112,7 +113,29 @@ def test_discovery_checks_protocol_version(monkeypatch: pytest.MonkeyPatch) -> N
         return None
 
     with pytest.raises(ProtocolError, match="protocol 2.0"):
-        run_session(SessionConfig(), job)
+        run_session(SessionConfig(drives=None, profile="none"), job)
+
+
+def test_start_up_checks_the_described_revision() -> None:
+    """With the icddr description, a revision major other than the one it names (0x1018:03 of
+    the rig: 2) is refused in one line naming the node, before any drive is enabled."""
+    import dataclasses
+
+    from master import drives
+    from protocol.errors import ProtocolError
+
+    bus = drives.load(drives.builtin("icddr"))
+    bus = dataclasses.replace(bus, drives=tuple(dataclasses.replace(d, revision_major=9)
+                                                for d in bus.drives))
+    enabled: list[bool] = []
+
+    async def job(mst: Master, rig: Rig) -> None:
+        enabled.append(True)
+
+    with pytest.raises(ProtocolError, match=r"^node 1: revision 0x00020000 \(0x1018:03\) has "
+                       r"major 2, the description expects 9$"):
+        run_session(SessionConfig(drives=bus), job)
+    assert not enabled
 
 
 @pytest.mark.asyncio

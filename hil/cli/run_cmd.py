@@ -25,6 +25,7 @@ from hil.physical import RigParams
 from hil.report.status import StatusLine
 from hil.rig import Rig
 from hil.session import SessionConfig, run_session
+from master import drives
 from master.experiment import Experiment, ExperimentConfig, MovementResult
 from master.master import Master
 from master.rtstats import RtStats
@@ -34,6 +35,7 @@ from protocol.timing import FEEDBACK_WINDOW_US
 FDC_CHOICES = ("pd", "vd")
 ROBOTS = {"as-built": RigParams.as_built, "design": RigParams.design}
 JOBS = ("chapter5", "movements")
+PROFILES = ("icddr", "generic")
 #: ``--rate`` range [Hz]. 0x1006 takes 1000..1000000 us (1 Hz..1 kHz), but the cycle must hold the
 #: feedback window (1 ms) plus the axis's application of the DEMAND (up to 1.8 ms after SYNC), so
 #: at most 500 Hz; below 10 Hz a 1 s movement has under 10 samples and the FDC loop designed for
@@ -83,10 +85,10 @@ def register(sub: Any) -> None:
                    help=f"master SYNC rate [Hz], in [{lo:g}, {hi:g}] (default 100, chapter 5's)")
     wlo, whi = WINDOW_RANGE_MS
     p.add_argument("--feedback-window", type=bounded_float(wlo, whi, "ms"),
-                   default=FEEDBACK_WINDOW_US / 1000, metavar="MS",
+                   default=None, metavar="MS",
                    help=f"how long the master waits after SYNC for the FEEDBACKs [ms], in "
-                   f"[{wlo:g}, {whi:g}] and at most half the period (default "
-                   f"{FEEDBACK_WINDOW_US / 1000:g}, SPEC.md)")
+                   f"[{wlo:g}, {whi:g}] and at most half the period (default: the description's "
+                   f"feedback_window_ms; {FEEDBACK_WINDOW_US / 1000:g} for the icddr, SPEC.md)")
     p.add_argument("--movements", type=_movements, default=_NAMES, metavar="LIST",
                    help=f"the Table 5.5 movements to run, from {','.join(_NAMES)} (default all)")
     p.add_argument("--repeat", type=bounded_int(1, 100), default=1,
@@ -103,6 +105,13 @@ def register(sub: Any) -> None:
                    help="chapter5 job: folder for results.json, report.md, figures and CAN logs "
                    "(default runs/<UTC timestamp>/)")
     p.add_argument("--quiet", action="store_true", help="no status line (default: one on a terminal)")
+    p.add_argument("--profile", choices=PROFILES, default="icddr",
+                   help="the emulated drive profile: icddr (SPEC.md's axis, default) or generic (a "
+                   "CiA 402 drive as vendors ship them); the master uses protocol/buses/"
+                   "PROFILE.toml unless --drives is given")
+    p.add_argument("--drives", default=None, metavar="FILE",
+                   help="the bus description (TOML, SPEC.md \"Driving other drives\") the master "
+                   "starts the drives from (default protocol/buses/PROFILE.toml)")
     p.add_argument("--scenario", default=None, metavar="PATH",
                    help="run a fault scenario (hil/scenarios/*.toml) instead; exit 0 only if its "
                    "expected outcome holds (default none)")
@@ -125,6 +134,9 @@ def _check(args: argparse.Namespace) -> None:
     if args.external_rig and args.job == "chapter5":
         err("argument --job: chapter5 needs the rig in this process (its report holds the rig's "
             "truth); with --external-rig use --job movements")
+    args.bus = drives.load(args.drives or drives.builtin(args.profile))
+    if args.feedback_window is None:
+        args.feedback_window = args.bus.feedback_window_s * 1000.0
     if args.feedback_window > 500.0 / args.rate:
         err(f"argument --feedback-window: must be at most half the period ({500.0 / args.rate:g} "
             f"ms at {args.rate:g} Hz), got {args.feedback_window:g}")
@@ -159,7 +171,8 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     log_path = str(out_dir / output.LOG_NAME)  # candump in the folder, copied to --log after
     cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
                         realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
-                        params=params, feedback_window_s=args.feedback_window / 1000.0)
+                        params=params, feedback_window_s=args.feedback_window / 1000.0,
+                        profile=args.profile, drives=args.bus)
     ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
     status = StatusLine(sys.stderr, enabled=not args.quiet)
     outcome = run_chapter5_session(cfg, ch5, status)
@@ -193,7 +206,8 @@ def run_movements(args: argparse.Namespace, params: RigParams) -> int:
                         realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path,
                         external_rig=args.external_rig, lockstep=args.lockstep,
                         time_scale=args.time_scale, params=params,
-                        feedback_window_s=args.feedback_window / 1000.0)
+                        feedback_window_s=args.feedback_window / 1000.0,
+                        profile=args.profile, drives=args.bus)
     movements = tuple(mv for mv in MOVEMENTS if mv.name in args.movements) * args.repeat
     exp_cfg = ExperimentConfig(fdc=args.fdc, movements=movements)
     wall0 = time.perf_counter()

@@ -17,7 +17,7 @@ import asyncio
 import contextlib
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from hil.buses import can_log, node_buses
 from hil.clock import LockstepClock, RealTimeClock
@@ -64,7 +64,7 @@ class SessionConfig:
         return drives.load(drives.builtin(self.profile))
 
 
-def _rig_kw(cfg: SessionConfig) -> dict[str, str]:
+def _rig_kw(cfg: SessionConfig) -> dict[str, Any]:
     """The rig's profile option (the icddr rig is built as before)."""
     return {} if cfg.profile in ("icddr", "none") else {"profile": cfg.profile}
 

@@ -277,3 +277,37 @@ def test_shipped_descriptions_load() -> None:
     default = descr.Timing()
     assert default.bootup_s >= 1.0 and default.transition_s >= 0.01
     assert dataclasses.replace(bus.drives[0], extensions=frozenset()).icddr is False
+
+
+def test_icddr_read_back_must_equal_the_dbc_layout() -> None:
+    """An IC DDR drive whose read-back FEEDBACK mapping lacks the SYNC echo is refused: the
+    master keeps its DBC encoders only for mappings equal to the DBC's (protocol.dictionary)."""
+    from master.pdo_map import MappedEntry, MappedPdo
+    from master.startup import StartupError, check_icddr
+    from protocol import dictionary
+
+    def pdo_of(d: dictionary.PdoDef, node: int, drop_last: bool = False) -> MappedPdo:
+        ents = [MappedEntry(i, s, dictionary.DICTIONARY.entry(i, s).bits, False) for i, s in d.mapping]
+        return MappedPdo(d.number, d.tx, d.cob_base + node, d.transmission_type,
+                         tuple(ents[:-1] if drop_last else ents), False)
+
+    good = [pdo_of(d, 1) for d in dictionary.PDOS]
+    check_icddr(1, good)
+    bad = [pdo_of(d, 1, drop_last=d.name == "FEEDBACK") for d in dictionary.PDOS]
+    with pytest.raises(StartupError, match=r"^node 1: TPDO1 \(COB-ID 0x181\) maps 0x6041:00, "
+                       r"0x6064:00, 0x2010:00, not the IC DDR FEEDBACK layout"):
+        check_icddr(1, bad)
+
+
+def test_readme_description_loads(tmp_path: Path) -> None:
+    """The README's description of a drive that is not ours is a valid description."""
+    text = (Path(__file__).parents[1] / "README.md").read_text()
+    start = text.index("    [defaults]\n    eds = \"vendor_servo.eds\"")
+    block = text[start:text.index("`tests/test_any_drive.py` runs", start)]
+    body = "\n".join(line[4:] for line in block.splitlines())
+    write_eds(str(tmp_path / "vendor_servo.eds"), object_dictionary(1))
+    (tmp_path / "bus.toml").write_text(body)
+    bus = descr.load(tmp_path / "bus.toml")
+    d = bus.drive(1)
+    assert d.counts_per_rev == 4096 and d.pdos[0].mapping == ((0x6040, 0), (0x6071, 0), (0x607A, 0))
+    assert d.sdo[0].index == 0x6072 and bus.node_ids == (1, 2)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
+from typing import Any
 
 from axis_fw import batch, pdo, reactions, tasks
 from axis_fw.board import Board
@@ -46,7 +47,11 @@ _ZERO_SET = SMPV_TABLE[D_ZERO]  #: 0 V on every SMPV (Table 5.2: 1024 >> 3, no r
 
 
 class AxisFirmware:
-    """One axis controller. ``tick()`` advances one MSRC interrupt."""
+    """One axis controller (the icddr profile). ``tick()`` advances one MSRC interrupt."""
+
+    #: the module whose functions the slice table names (``axis_fw.generic`` has its own)
+    TASKS: Any = tasks
+    PROFILE = "icddr"
 
     def __init__(self, node_id: int, board: Board | None = None) -> None:
         if not 1 <= node_id <= 127:
@@ -58,11 +63,11 @@ class AxisFirmware:
         self.tx_encode_errors: int = 0  #: frames the firmware failed to encode (a bug if non-zero)
         self._stall_ticks = 0
         self._table: tuple[tuple[Callable[[], None], ...], ...] = tuple(
-            tuple(functools.partial(getattr(tasks, name), self) for name in group) for group in SLICE_TABLE
-        )
+            tuple(functools.partial(getattr(self.TASKS, name), self) for name in group)
+            for group in SLICE_TABLE)
         self._btable = batch.bound_table(self)  # the same, without Actuation (axis_fw.batch)
         self.rx_errors: int = 0  #: malformed or unknown frames received (0x2005)
-        self.mail = Mailboxes(node_id)
+        self.mail = self._mailboxes()
         self._bsteps = batch.bound_steps(self)
         self._power_up()
 
@@ -71,7 +76,7 @@ class AxisFirmware:
         """Power-on or NMT RESET_NODE: every object to its default, boot-up, PRE-OPERATIONAL."""
         self.board.reset()
         self.tc = 0  #: task counter (slice number)
-        self.store = ObjectStore(self.node_id)
+        self.store = self._new_store()
         self._cfg_version = -1  # tasks.config: the cached configuration is of no store yet
         self._cfg_store: ObjectStore | None = None
         self._cfg: tasks.CycleConfig
@@ -107,6 +112,12 @@ class AxisFirmware:
         install_hooks(self)
         self._boot_up()
         self.drive_event_init()
+
+    def _mailboxes(self) -> Mailboxes:
+        return Mailboxes(self.node_id)
+
+    def _new_store(self) -> ObjectStore:
+        return ObjectStore(self.node_id)
 
     def _boot_up(self) -> None:
         """The boot-up message (heartbeat with state 0), then PRE-OPERATIONAL."""

@@ -14,7 +14,7 @@ import math
 from collections.abc import Callable
 
 from protocol.dictionary import DICTIONARY
-from protocol.od import DataType, Entry, Value
+from protocol.od import DataType, Entry, ObjectDictionary, Value
 from protocol.sdo import (
     ABORT_LENGTH_HIGH,
     ABORT_LENGTH_LOW,
@@ -34,8 +34,13 @@ Key = tuple[int, int]
 class ObjectStore:
     """Values of every entry of the dictionary for one node."""
 
-    def __init__(self, node_id: int) -> None:
+    def __init__(self, node_id: int, dictionary: ObjectDictionary = DICTIONARY,
+                 hidden: ObjectDictionary | None = None) -> None:
         self.node_id = node_id
+        #: what the SDO server serves; ``hidden`` objects hold values the firmware uses but the wire
+        #: never shows (the generic profile's 0x20xx objects)
+        self.dictionary = dictionary
+        self.hidden = hidden
         self._values: dict[Key, Value] = {}
         self.read_hooks: dict[Key, Callable[[], Value]] = {}  #: live values
         #: side effects of a write; called with the checked value before it is stored
@@ -48,7 +53,10 @@ class ObjectStore:
     def reset(self, communication_only: bool = False) -> None:
         """Back to the defaults: all (reset node), or 0x1000..0x1FFF only (reset communication)."""
         self.version += 1
-        for e in DICTIONARY.entries():
+        entries = list(self.dictionary.entries())
+        if self.hidden is not None:
+            entries += list(self.hidden.entries())
+        for e in entries:
             if communication_only and not 0x1000 <= e.index <= 0x1FFF:
                 continue
             self._values[(e.index, e.subindex)] = e.default_for(self.node_id)
@@ -65,13 +73,9 @@ class ObjectStore:
     # -------------------------------------------------------------- SDO access (checked)
     @staticmethod
     def entry(index: int, subindex: int) -> Entry:
-        """The entry, or the abort for a missing object or sub-index."""
-        if index not in DICTIONARY:
-            raise SdoAbort(ABORT_NO_OBJECT)
-        try:
-            return DICTIONARY.entry(index, subindex)
-        except KeyError:
-            raise SdoAbort(ABORT_NO_SUBINDEX) from None
+        """The entry (of the icddr profile's dictionary: :class:`ProfileStore` serves another), or
+        the abort for a missing object or sub-index."""
+        return _lookup(DICTIONARY, index, subindex)
 
     def sdo_read(self, index: int, subindex: int) -> bytes:
         e = self.entry(index, subindex)
@@ -91,6 +95,22 @@ class ObjectStore:
         self.version += 1
 
 
+class ProfileStore(ObjectStore):
+    """The store of another profile's dictionary (the generic profile's)."""
+
+    def entry(self, index: int, subindex: int) -> Entry:  # type: ignore[override]
+        return _lookup(self.dictionary, index, subindex)
+
+
+def _lookup(dictionary: ObjectDictionary, index: int, subindex: int) -> Entry:
+    if index not in dictionary:
+        raise SdoAbort(ABORT_NO_OBJECT)
+    try:
+        return dictionary.entry(index, subindex)
+    except KeyError:
+        raise SdoAbort(ABORT_NO_SUBINDEX) from None
+
+
 def check_value(e: Entry, data: bytes) -> Value:
     """Decode ``data`` for entry ``e`` and check its length, range and allowed values."""
     if e.data_type is DataType.VISIBLE_STRING:
@@ -105,7 +125,7 @@ def check_value(e: Entry, data: bytes) -> Value:
     if isinstance(value, float) and not math.isfinite(value):
         raise SdoAbort(ABORT_RANGE)
     limits = e.limits()
-    if limits is not None:
+    if limits is not None and value not in e.also:
         lo, hi = limits
         if value < lo:
             raise SdoAbort(ABORT_RANGE_LOW)

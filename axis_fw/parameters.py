@@ -48,12 +48,20 @@ def install_hooks(fw: AxisFirmware) -> None:
     }
     for index, hook in live.items():
         st.read_hooks[(index, 0)] = hook
-    st.write_hooks[(Ix.CONTROLWORD, 0)] = lambda v: reactions.controlword(fw, int(v))
+    st.write_hooks[(Ix.CONTROLWORD, 0)] = functools.partial(_controlword_written, fw)
     st.write_hooks[(Ix.MODES, 0)] = lambda v: set_mode(fw, Mode(int(v)))
     st.write_hooks[(Ix.ROT_OFFSET, 0)] = lambda _v: setattr(fw, "calibrated", True)
     st.write_hooks[(Ix.PRODUCER_HEARTBEAT, 0)] = lambda _v: fw.hb.restart(fw.now)
     for k in (1, 2, 3, 4):
         st.write_hooks[(Ix.IJ, k)] = functools.partial(_ij_written, fw, k)
+
+
+def _controlword_written(fw: AxisFirmware, v: Value) -> None:
+    """An SDO write of 0x6040: refused (0x08000022) where it would switch on outside NMT
+    OPERATIONAL, else acted on (``reactions.controlword``)."""
+    if reactions.switches_on_outside_operational(fw, int(v)):
+        raise SdoAbort(ABORT_DEVICE_STATE)
+    reactions.controlword(fw, int(v))
 
 
 def _ij_written(fw: AxisFirmware, k: int, v: Value) -> None:

@@ -18,7 +18,15 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from protocol.cia402 import DriveState, Event, Mode, PowerStage, command_of
+from protocol.cia402 import (
+    SWITCHING_ON,
+    TRANSITIONS,
+    DriveState,
+    Event,
+    Mode,
+    PowerStage,
+    command_of,
+)
 from protocol.dictionary import Ix
 from protocol.faults import FaultCode, latches
 from protocol.timing import TICK_HZ
@@ -59,6 +67,18 @@ def apply(fw: AxisFirmware, ev: Event) -> str | None:
 def controlword(fw: AxisFirmware, value: int) -> None:
     """A controlword from the CONTROL RPDO or an SDO write of 0x6040."""
     d = fw.drive
+    prev = device_control(fw, value)
+    # profile position: bit 4 rising edge starts a move to 0x607A in 0x2030 ms
+    if (value & 0x10 and not prev & 0x10 and d.state is S.OPERATION_ENABLED
+            and d.mode is Mode.PROFILE_POSITION):
+        st = fw.store
+        fw.motion.start(int(st.get(Ix.TARGET_POSITION)), int(st.get(Ix.MOVE_DURATION)), fw.now)
+
+
+def device_control(fw: AxisFirmware, value: int) -> int:
+    """The device control part of a controlword (CiA 402 state machine commands); returns the
+    controlword before it."""
+    d = fw.drive
     prev = d.controlword
     d.controlword = value
     ev = command_of(value, prev)
@@ -68,11 +88,17 @@ def controlword(fw: AxisFirmware, value: int) -> None:
         before = d.state
         if apply(fw, ev) is not None and before is S.FAULT:
             _fault_reset(fw)
-    # profile position: bit 4 rising edge starts a move to 0x607A in 0x2030 ms
-    if (value & 0x10 and not prev & 0x10 and d.state is S.OPERATION_ENABLED
-            and d.mode is Mode.PROFILE_POSITION):
-        st = fw.store
-        fw.motion.start(int(st.get(Ix.TARGET_POSITION)), int(st.get(Ix.MOVE_DURATION)), fw.now)
+    return prev
+
+
+def switches_on_outside_operational(fw: AxisFirmware, value: int) -> bool:
+    """A controlword written over SDO outside NMT OPERATIONAL that asks a switching-on transition
+    (T3, T3+T4, T4): refused with 0x08000022 (issue 15 item 7; the other commands are acted on)."""
+    if fw.nmt.operational:
+        return False
+    ev = command_of(value, fw.drive.controlword)
+    hit = TRANSITIONS.get((fw.drive.state, ev)) if ev is not None else None
+    return hit is not None and hit[1] in SWITCHING_ON
 
 
 def leave_operational(fw: AxisFirmware) -> None:

@@ -14,15 +14,18 @@ from axis_fw.sdo_server import SdoServer
 from axis_fw.submodulation import D_ZERO, SMPV_TABLE, smpvs
 from protocol import messages as m
 from protocol.cia402 import DriveState, Mode, PowerStage
-from protocol.dictionary import Ix
+from protocol.dictionary import DICTIONARY, Ix
 from protocol.errors import DecodeError
 from protocol.faults import FaultCode
 from protocol.states import NmtCommand, NmtState, Service
 from protocol.timing import TICK_HZ
 
 if TYPE_CHECKING:
+    from axis_fw.calibration import Calibrator
     from axis_fw.firmware import AxisFirmware
 
+#: 0x1006 = 0 ("not used", CiA 301): the cycle's timeouts assume the default period [us]
+_DEFAULT_PERIOD_US: int = int(DICTIONARY.entry(Ix.CYCLE_PERIOD).default_for(0))
 _ZERO_SET = SMPV_TABLE[D_ZERO]  #: 0 V on every SMPV (Table 5.2: 1024 >> 3, no residual)
 S = DriveState
 _DRIVE = PowerStage.DRIVE
@@ -52,7 +55,7 @@ def config(fw: AxisFirmware) -> CycleConfig:
         int(g(Ix.DEMAND_LIMIT)), int(g(Ix.SOFT_LIMITS, 1)), int(g(Ix.SOFT_LIMITS, 2)),
         int(g(Ix.DANGER_MARGIN)), int(g(Ix.ROT_OFFSET)), int(g(Ix.CAL_DEMAND)),
         int(g(Ix.FOLLOWING_WINDOW)), int(g(Ix.FOLLOWING_TIMEOUT)) * TICK_HZ // 1000,
-        max(1, int(g(Ix.CYCLE_PERIOD)) * TICK_HZ // 1_000_000))
+        max(1, (int(g(Ix.CYCLE_PERIOD)) or _DEFAULT_PERIOD_US) * TICK_HZ // 1_000_000))
     fw._cfg_version = st.version
     fw._cfg_store = st
     return cfg
@@ -203,20 +206,24 @@ def application(fw: AxisFirmware) -> None:
     elif mode is Mode.CYCLIC_VOLTAGE:
         fw.demand_request = fw.cyclic.voltage
     elif mode is Mode.COMMISSIONING and fw.calibrator is not None:
-        cal = fw.calibrator
-        cal.update(fw.position16, fw.position)
-        fw._fixed_angle = cal.angle16
-        if cal.done:
-            fw._fixed_angle = None
-            fw.calibrator = None
-            if cal.failed:
-                fw.fault_now(FaultCode.CALIBRATION_FAILED, cal.step)
-            else:
-                fw.store.set(Ix.ROT_OFFSET, 0, cal.result())
-                fw.calibrated = True
-        fw.demand_request = 0
+        commission_step(fw, fw.calibrator)
     else:
         fw.demand_request = 0
+
+def commission_step(fw: AxisFirmware, cal: Calibrator) -> None:
+    """One cycle of RotOffset commissioning (appendix B): the fixed field angle, and at the end
+    RotOffset (the axis calibrated) or the CALIBRATION_FAILED fault."""
+    cal.update(fw.position16, fw.position)
+    fw._fixed_angle = cal.angle16
+    if cal.done:
+        fw._fixed_angle = None
+        fw.calibrator = None
+        if cal.failed:
+            fw.fault_now(FaultCode.CALIBRATION_FAILED, cal.step)
+        else:
+            fw.store.set(Ix.ROT_OFFSET, 0, cal.result())
+            fw.calibrated = True
+    fw.demand_request = 0
 
 def _check_following_error(fw: AxisFirmware) -> None:
     err = int(round(fw.motion.target)) - fw.position

@@ -22,9 +22,11 @@ import can
 from axis_fw import batch
 from axis_fw.board import Board
 from axis_fw.firmware import AxisFirmware
+from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS, GenericAxisFirmware
 from hil.physical import RigParams
 from hil.plant import Plant
 from hil.quiet_run import run_quiet
+from protocol.dictionary import PROFILES
 from protocol.timegrant import TIME_GRANT_IDS
 from protocol.timing import SLICES_PER_CYCLE, TICK_S
 
@@ -35,7 +37,26 @@ PLANT_STEP_TICKS: int = 2
 
 #: Function codes an axis transmits on: EMCY, TPDO1 (FEEDBACK), TPDO2 (STATUS), SDO response, heartbeat.
 _AXIS_TX_CODES = (0x080, 0x180, 0x280, 0x580, 0x700)
+#: ... and in the generic profile TPDO3 and TPDO4 too.
+_GENERIC_TX_CODES = (0x380, 0x480)
 FIDELITIES = ("full", "reduced")
+
+
+def axis_factory(profile: str, boot_ms: int | None = None, transition_ms: int | None = None
+                 ) -> Callable[[int, Board], AxisFirmware]:
+    """The firmware class of ``profile`` (with the generic profile's timings [ms]); a bad value
+    raises ValueError with a one-line message."""
+    if profile not in PROFILES:
+        raise ValueError(f"profile: got {profile!r}; accepted: {', '.join(PROFILES)}")
+    if profile == "icddr":
+        for name, value in (("boot_ms", boot_ms), ("transition_ms", transition_ms)):
+            if value is not None:
+                raise ValueError(f"{name}: only the generic profile has it (got profile 'icddr')")
+        return AxisFirmware
+    boot = DEFAULT_BOOT_MS if boot_ms is None else boot_ms
+    latency = DEFAULT_TRANSITION_MS if transition_ms is None else transition_ms
+    GenericAxisFirmware(1, None, boot, latency)  # checks the values before any rig is built
+    return lambda nid, board: GenericAxisFirmware(nid, board, boot, latency)
 _ALL_INTERVALS = tuple(range(SLICES_PER_CYCLE // PLANT_STEP_TICKS))
 
 
@@ -85,7 +106,9 @@ class Rig:
                  node_ids: Sequence[int] = (1, 2), latency_ticks: int = DEFAULT_LATENCY_TICKS,
                  log: Callable[[can.Message], None] | None = None, channel: str = "can0",
                  bus_model: BusModelHook | None = None, batched: bool = True,
-                 fidelity: str | None = None) -> None:
+                 fidelity: str | None = None, profile: str = "icddr", boot_ms: int | None = None,
+                 transition_ms: int | None = None) -> None:
+        firmware = axis_factory(profile, boot_ms, transition_ms)
         if len(buses) != len(node_ids):
             raise ValueError("one bus per axis node is needed")
         if len(node_ids) != 2:
@@ -123,8 +146,10 @@ class Rig:
         for axis, nid in enumerate(node_ids):
             board = Board()
             board.rdc = self._readers[axis]
-            self.firmwares.append(AxisFirmware(nid, board))
-        self._own_ids = {code + nid for nid in node_ids for code in _AXIS_TX_CODES}
+            self.firmwares.append(firmware(nid, board))
+        self.profile = profile  #: the emulated axes' profile (``protocol.dictionary.PROFILES``)
+        codes = _AXIS_TX_CODES + (_GENERIC_TX_CODES if profile == "generic" else ())
+        self._own_ids = {code + nid for nid in node_ids for code in codes}
         self._pending: list[tuple[int, int, int, int, bytes]] = []  # (due, seq, axis, id, data)
         self._seq = 0
         self.frames_in = 0  #: frames received from the bus (not from our own axes)

@@ -30,7 +30,7 @@ from typing import Any, TypeVar
 
 from hil.buses import node_buses
 from hil.physical import RigParams
-from hil.rig import Rig
+from hil.rig import Rig, axis_factory
 from protocol.timing import TICK_HZ
 
 T = TypeVar("T")
@@ -94,10 +94,14 @@ class Served:
 @contextmanager
 def serve(interface: str = "virtual", channel: str | None = None, seed: int = 0, realtime: bool = True,
           params: RigParams | None = None, node_ids: Sequence[int] = (1, 2), chunk_s: float = 0.0005,
-          max_lag_s: float = 0.05) -> Iterator[Served]:
-    """Serve the emulated axes on ``interface``/``channel`` until the block ends."""
+          max_lag_s: float = 0.05, profile: str = "icddr", boot_ms: int | None = None,
+          transition_ms: int | None = None) -> Iterator[Served]:
+    """Serve the emulated axes on ``interface``/``channel`` until the block ends; ``profile`` is
+    "icddr" (the default) or "generic" (with its boot-up time and 402 transition latency [ms])."""
+    axis_factory(profile, boot_ms, transition_ms)  # a bad value: ValueError before any bus opens
     with node_buses(interface, channel, len(node_ids)) as buses:
-        rig = Rig(buses, params, seed=seed, node_ids=node_ids)
+        rig = Rig(buses, params, seed=seed, node_ids=node_ids, profile=profile, boot_ms=boot_ms,
+                  transition_ms=transition_ms)
         served = Served(rig, realtime, chunk_s, max_lag_s)
         served._thread.start()
         try:

@@ -104,6 +104,9 @@ class Mode(enum.IntEnum):
     PROFILE_POSITION = 1  #: the axis-local IJ controller (Eq 5-4) on its own cycloid (Eq 5-3)
     CYCLIC_VOLTAGE = -1  #: manufacturer: the master's voltage demand, once per SYNC (FDC)
     COMMISSIONING = -2  #: manufacturer: RotOffset commissioning (appendix B)
+    HOMING = 6  #: generic profile: homing (0x6098 methods)
+    CYCLIC_SYNC_POSITION = 8  #: generic profile: csp, 0x607A taken at each SYNC
+    CYCLIC_SYNC_TORQUE = 10  #: generic profile: cst, 0x6071 taken at each SYNC
 
 
 #: Modes that move the arm under closed-loop commutation and therefore need a known RotOffset.

@@ -38,11 +38,25 @@ PROTOCOL_VERSION: tuple[int, int] = (2, 0)
 FIRMWARE_VERSION: tuple[int, int, int] = (2, 0, 0)
 #: CiA 301 device type: profile 402 (0x0192), additional information 0x0002 = servo drive.
 DEVICE_TYPE: int = 0x0002_0192
-VENDOR_ID: int = 0x0000_0000  #: not a CiA-assigned vendor (an emulator)
+#: "ICDD": not a CiA-assigned vendor id (an emulator); non-zero because CANopen tools read 0 as
+#: "no vendor" (issue 15, item 7). Both profiles.
+VENDOR_ID: int = 0x4943_4444
 PRODUCT_CODE: int = 0x1CDD_0001
 DEVICE_NAME: str = "IC DDR axis controller (emulated TMS320C25)"
 HARDWARE_VERSION: str = "IC DDR axis board (Kim 1991, emulated)"
 SOFTWARE_VERSION: str = "axis_fw {}.{}.{}".format(*FIRMWARE_VERSION)
+#: The generic profile (SPEC.md, "The generic profile"): identity, modes, homing methods.
+GENERIC_PRODUCT_CODE: int = 0x1CDD_0402
+GENERIC_REVISION: int = 0x0001_0000
+GENERIC_DEVICE_NAME: str = "IC DDR axis, generic CiA 402 profile (emulated)"
+#: 0x6060 values: no mode, pp, homing, csp, cst.
+GENERIC_MODES: tuple[int, ...] = (0, 1, 6, 8, 10)
+#: 0x6502: bit 0 pp | bit 5 hm | bit 7 csp | bit 9 cst.
+GENERIC_SUPPORTED_MODES: int = 0x0000_02A1
+#: Homing (0x6098): -1 (manufacturer-specific) sets 0x6064 from the absolute resolver angle;
+#: 35 and 37 (CiA 402 "homing on the current position") set it to the home offset.
+HOMING_ABSOLUTE: int = -1
+HOMING_METHODS: tuple[int, ...] = (HOMING_ABSOLUTE, 35, 37)
 #: Error history depth (0x1003 sub-indices 1..N).
 ERROR_HISTORY_DEPTH: int = 8
 
@@ -98,6 +112,18 @@ class Ix:
     SOFT_LIMITS = 0x607D
     FOLLOWING_ERROR = 0x60F4
     SUPPORTED_MODES = 0x6502
+    # -- CiA 402 objects of the generic profile only
+    VELOCITY = 0x606C
+    TARGET_TORQUE = 0x6071
+    MAX_TORQUE = 0x6072
+    TORQUE_ACTUAL = 0x6077
+    HOME_OFFSET = 0x607C
+    PROFILE_VELOCITY = 0x6081
+    PROFILE_ACCELERATION = 0x6083
+    PROFILE_DECELERATION = 0x6084
+    HOMING_METHOD = 0x6098
+    HOMING_SPEEDS = 0x6099
+    HOMING_ACCELERATION = 0x609A
 
 
 class AxisFlag:
@@ -176,7 +202,10 @@ def _pdo_objects() -> list[Object]:
     return out
 
 
-def _objects_without_pdo() -> list[Object]:
+def _objects_without_pdo(generic: bool = False) -> list[Object]:
+    """Every object but the PDO parameters, of the icddr profile or (``generic``) of the generic
+    one: the same definitions, with the generic profile's identity, modes and extra CiA 402
+    objects (the generic profile hides the 0x20xx objects from the wire: :data:`GENERIC_HIDDEN`)."""
     ij = Ix.IJ
     fl = Ix.SOFT_LIMITS
     hist = Ix.ERROR_HISTORY
@@ -185,15 +214,17 @@ def _objects_without_pdo() -> list[Object]:
         var(Ix.ERROR_REGISTER, "Error register", U8, RO, 0, "CiA 301 bits: 0 generic, 4 communication"),
         Object(hist, "Pre-defined error field", ObjectType.ARRAY, (
             sub(hist, 0, "Number of errors", U8, RW, 0, "write 0 to clear the history",
-                minimum=0, maximum=0),
+                allowed=(0,)),
             *(sub(hist, k, f"Standard error field {k}", U32, RO, 0,
                   "bits 0-15 error code, bits 16-23 fault code (newest first)")
               for k in range(1, ERROR_HISTORY_DEPTH + 1)))),
         var(Ix.COB_ID_SYNC, "COB-ID SYNC", U32, RO, 0x80, "the node consumes SYNC on 0x080"),
         var(Ix.CYCLE_PERIOD, "Communication cycle period", U32, RW, 10_000,
-            "the master's SYNC period [us]; the demand timeout is three periods", minimum=1000,
-            maximum=1_000_000),
-        var(Ix.DEVICE_NAME, "Manufacturer device name", STR, CONST, DEVICE_NAME),
+            "the master's SYNC period [us], 1000..1000000, or 0 = not used (CiA 301; the node then "
+            "assumes the default 10000); the demand timeout is three periods", minimum=1000,
+            maximum=1_000_000, also=(0,)),
+        var(Ix.DEVICE_NAME, "Manufacturer device name", STR, CONST,
+            GENERIC_DEVICE_NAME if generic else DEVICE_NAME),
         var(Ix.HARDWARE_VERSION, "Manufacturer hardware version", STR, CONST, HARDWARE_VERSION),
         var(Ix.SOFTWARE_VERSION, "Manufacturer software version", STR, CONST, SOFTWARE_VERSION),
         var(Ix.COB_ID_EMCY, "COB-ID EMCY", U32, RO, NodeIdPlus(0x80)),
@@ -204,7 +235,10 @@ def _objects_without_pdo() -> list[Object]:
         var(Ix.PRODUCER_HEARTBEAT, "Producer heartbeat time", U16, RW, 100, "[ms]; 0 disables"),
         record(Ix.IDENTITY, "Identity object", [
             sub(Ix.IDENTITY, 1, "Vendor-ID", U32, RO, VENDOR_ID),
-            sub(Ix.IDENTITY, 2, "Product code", U32, RO, PRODUCT_CODE),
+            sub(Ix.IDENTITY, 2, "Product code", U32, RO,
+                GENERIC_PRODUCT_CODE if generic else PRODUCT_CODE),
+            sub(Ix.IDENTITY, 3, "Revision number", U32, RO, GENERIC_REVISION, "1.0")
+            if generic else
             sub(Ix.IDENTITY, 3, "Revision number", U32, RO,
                 (PROTOCOL_VERSION[0] << 16) | PROTOCOL_VERSION[1], "protocol major << 16 | minor"),
             sub(Ix.IDENTITY, 4, "Serial number", U32, RO, NodeIdPlus(0x1991_0000))]),
@@ -262,6 +296,10 @@ def _objects_without_pdo() -> list[Object]:
             "0: disable the drive function at once; 2: hold the position with the local controller "
             "for the hold time (0x200A), then switch on disabled", allowed=(0, 2)),
         var(Ix.MODES, "Modes of operation", I8, RW, 0,
+            "0 no mode (0 V), 1 profile position (trapezoid, 0x6081/0x6083/0x6084), 6 homing, "
+            "8 cyclic synchronous position, 10 cyclic synchronous torque", allowed=GENERIC_MODES,
+            pdo_mappable=True) if generic else
+        var(Ix.MODES, "Modes of operation", I8, RW, 0,
             "0 no mode (0 V), 1 profile position (local IJ on a cycloid), -1 cyclic voltage demand "
             "(manufacturer), -2 RotOffset commissioning (manufacturer)", allowed=(-2, -1, 0, 1),
             pdo_mappable=True),
@@ -278,12 +316,53 @@ def _objects_without_pdo() -> list[Object]:
             sub(fl, 2, "Max position limit", I32, RW, 30948, "[counts] (+170 deg)")],
             object_type=ObjectType.ARRAY),
         var(Ix.FOLLOWING_ERROR, "Following error actual value", I32, RO, 0, "[counts]"),
+        var(Ix.SUPPORTED_MODES, "Supported drive modes", U32, RO, GENERIC_SUPPORTED_MODES,
+            "bit 0 pp, bit 5 hm, bit 7 csp, bit 9 cst") if generic else
         var(Ix.SUPPORTED_MODES, "Supported drive modes", U32, RO, 0x0003_0001,
             "bit 0 profile position; manufacturer bits 16 (mode -1) and 17 (mode -2)"),
+    ] + (_generic_only_objects() if generic else [])
+
+
+def _generic_only_objects() -> list[Object]:
+    """The CiA 402 objects of the generic profile's modes (10, 8, 1, 6) beyond the icddr ones."""
+    hs = Ix.HOMING_SPEEDS
+    return [
+        var(Ix.VELOCITY, "Velocity actual value", I32, RO, 0,
+            "[counts/s], the position's change over the last 16 cycles (10.7 ms)", pdo_mappable=True),
+        var(Ix.TARGET_TORQUE, "Target torque", I16, RW, 0,
+            "cst: [per mille]; 1 per mille = 32 voltage demand counts (the drive's torque is the "
+            "phase voltage amplitude), taken at each SYNC", pdo_mappable=True),
+        var(Ix.MAX_TORQUE, "Max torque", U16, RW, 812,
+            "[per mille] (812 = 25984 demand counts, chapter 5's 26000 limit to the per mille)",
+            maximum=1023),
+        var(Ix.TORQUE_ACTUAL, "Torque actual value", I16, RO, 0,
+            "[per mille] the demand in force after the limits", pdo_mappable=True),
+        var(Ix.HOME_OFFSET, "Home offset", I32, RW, 0,
+            "[counts] 0x6064 after homing = the home position + this offset"),
+        var(Ix.PROFILE_VELOCITY, "Profile velocity", U32, RW, 32768, "pp: [counts/s]",
+            pdo_mappable=True),
+        var(Ix.PROFILE_ACCELERATION, "Profile acceleration", U32, RW, 65536, "pp: [counts/s^2]",
+            minimum=1),
+        var(Ix.PROFILE_DECELERATION, "Profile deceleration", U32, RW, 65536, "pp: [counts/s^2]",
+            minimum=1),
+        var(Ix.HOMING_METHOD, "Homing method", I8, RW, HOMING_ABSOLUTE,
+            "-1 (manufacturer) absolute resolver: 0x6064 := the resolver's joint angle + 0x607C, "
+            "no motion; 35 and 37 current position: 0x6064 := 0x607C", allowed=HOMING_METHODS),
+        record(hs, "Homing speeds", [
+            sub(hs, 1, "Speed during search for switch", U32, RW, 8192, "[counts/s] (no method "
+                "supported moves)"),
+            sub(hs, 2, "Speed during search for zero", U32, RW, 1024, "[counts/s]")],
+            object_type=ObjectType.ARRAY),
+        var(Ix.HOMING_ACCELERATION, "Homing acceleration", U32, RW, 65536, "[counts/s^2]"),
     ]
 
 
 DICTIONARY_NO_PDO = ObjectDictionary(tuple(_objects_without_pdo()))
+_GENERIC_ALL = _objects_without_pdo(generic=True)
+#: The generic profile's objects that the firmware keeps but the wire never shows (0x2000..0x5FFF:
+#: the limits, RotOffset, the Eq 5-4 coefficients ...): an SDO to one gets 0x06020000.
+GENERIC_HIDDEN = ObjectDictionary(tuple(o for o in _GENERIC_ALL if 0x2000 <= o.index <= 0x5FFF))
+_GENERIC_NO_PDO = ObjectDictionary(tuple(o for o in _GENERIC_ALL if not 0x2000 <= o.index <= 0x5FFF))
 #: The node's complete object dictionary.
 DICTIONARY = ObjectDictionary(tuple(sorted(_objects_without_pdo() + _pdo_objects(),
                                            key=lambda o: o.index)))
@@ -297,3 +376,94 @@ def mapped_entries(pdo: PdoDef) -> tuple[Entry, ...]:
 def pdo_length(pdo: PdoDef) -> int:
     """Data length of a PDO [bytes]."""
     return sum(e.size_bytes for e in mapped_entries(pdo))
+
+
+# ----------------------------------------------------------------------------- the generic profile
+#: CiA 301: at most 8 objects per PDO, 64 bits of data.
+MAX_MAPPED: int = 8
+MAX_PDO_BITS: int = 64
+#: Transmission types a PDO accepts: 0 (acyclic synchronous), 1..240 (every n-th SYNC),
+#: 254/255 (event-driven, manufacturer / device profile).
+TRANSMISSION_TYPES: tuple[int, ...] = (*range(0, 241), 254, 255)
+#: COB-ID bit 31: the PDO does not exist (invalid); bit 30: no RTR; bit 29: 29-bit id.
+COB_INVALID: int = 0x8000_0000
+COB_NO_RTR: int = 0x4000_0000
+COB_EXTENDED: int = 0x2000_0000
+
+
+@dataclass(frozen=True)
+class GenericPdo:
+    """One PDO of the generic profile with its default (writable) parameters."""
+
+    number: int  #: 1-based
+    tx: bool
+    cob_base: int  #: COB-ID = base + node id (CiA 301 pre-defined connection set)
+    valid: bool  #: COB-ID bit 31 clear at power-up
+    transmission_type: int
+    mapping: tuple[tuple[int, int], ...]
+
+    @property
+    def comm_index(self) -> int:
+        return (Ix.TPDO_COMM if self.tx else Ix.RPDO_COMM) + self.number - 1
+
+    @property
+    def map_index(self) -> int:
+        return (Ix.TPDO_MAP if self.tx else Ix.RPDO_MAP) + self.number - 1
+
+
+#: The default mapping, as CiA 402 drives ship it: CiA 402's pre-defined PDO mapping as
+#: ros-industrial/ros_canopen's CiA 402 test slave (canopen_tests/config/cia402/cia402_slave.eds)
+#: gives it, with its transmission types, and PDO 1 valid (the others invalid, as there).
+#: One deviation: RPDO4 carries the target torque (0x6071) where the source has the target
+#: velocity (0x60FF) of a velocity mode this drive does not have.
+GENERIC_PDOS: tuple[GenericPdo, ...] = (
+    GenericPdo(1, False, 0x200, True, 255, ((Ix.CONTROLWORD, 0),)),
+    GenericPdo(2, False, 0x300, False, 255, ((Ix.CONTROLWORD, 0), (Ix.MODES, 0))),
+    GenericPdo(3, False, 0x400, False, 255, ((Ix.CONTROLWORD, 0), (Ix.TARGET_POSITION, 0))),
+    GenericPdo(4, False, 0x500, False, 254, ((Ix.CONTROLWORD, 0), (Ix.TARGET_TORQUE, 0))),
+    GenericPdo(1, True, 0x180, True, 1, ((Ix.STATUSWORD, 0),)),
+    GenericPdo(2, True, 0x280, False, 1, ((Ix.STATUSWORD, 0), (Ix.MODES_DISPLAY, 0))),
+    GenericPdo(3, True, 0x380, False, 1, ((Ix.STATUSWORD, 0), (Ix.POSITION, 0))),
+    GenericPdo(4, True, 0x480, False, 254, ((Ix.STATUSWORD, 0), (Ix.VELOCITY, 0))),
+)
+
+
+def mapping_value(index: int, subindex: int, bits: int) -> int:
+    """A mapping entry (CiA 301): index << 16 | sub-index << 8 | length [bits]."""
+    return (index << 16) | (subindex << 8) | bits
+
+
+def _generic_pdo_objects() -> list[Object]:
+    out: list[Object] = []
+    for p in GENERIC_PDOS:
+        ci, kind = p.comm_index, "TPDO" if p.tx else "RPDO"
+        members = [sub(ci, 1, "COB-ID used by PDO", U32, RW,
+                       NodeIdPlus(p.cob_base | (0 if p.valid else COB_INVALID)),
+                       "bit 31 set: the PDO does not exist (write it before changing the mapping)"),
+                   sub(ci, 2, "Transmission type", U8, RW, p.transmission_type,
+                       "0 acyclic synchronous, 1..240 every n-th SYNC, 254/255 event-driven",
+                       allowed=TRANSMISSION_TYPES)]
+        if p.tx:
+            members += [sub(ci, 3, "Inhibit time", U16, RW, 0, "[100 us]"),
+                        sub(ci, 5, "Event timer", U16, RW, 0, "[ms]; 0 = off")]
+        out.append(record(ci, f"{kind}{p.number} communication parameter", members))
+    for p in GENERIC_PDOS:
+        mi, kind = p.map_index, "TPDO" if p.tx else "RPDO"
+        maps = [sub(mi, k, f"Mapped object {k}", U32, RW,
+                    mapping_value(*p.mapping[k - 1], _GENERIC_NO_PDO.entry(*p.mapping[k - 1]).bits)
+                    if k <= len(p.mapping) else 0)
+                for k in range(1, MAX_MAPPED + 1)]
+        obj = record(mi, f"{kind}{p.number} mapping parameter", maps,
+                     "writable in NMT PRE-OPERATIONAL with the PDO invalid (CiA 301)")
+        count = Entry(mi, 0, "Number of mapped objects", U8, RW, len(p.mapping), maximum=MAX_MAPPED)
+        out.append(Object(obj.index, obj.name, obj.object_type, (count, *obj.entries[1:]), obj.doc))
+    return out
+
+
+#: The generic profile's object dictionary as the wire shows it (and its EDS).
+GENERIC_DICTIONARY = ObjectDictionary(tuple(sorted(
+    list(_GENERIC_NO_PDO) + _generic_pdo_objects(), key=lambda o: o.index)))
+GENERIC_TPDOS: tuple[GenericPdo, ...] = tuple(p for p in GENERIC_PDOS if p.tx)
+GENERIC_RPDOS: tuple[GenericPdo, ...] = tuple(p for p in GENERIC_PDOS if not p.tx)
+#: The profiles of the emulated axis.
+PROFILES: tuple[str, ...] = ("icddr", "generic")

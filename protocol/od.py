@@ -103,6 +103,8 @@ class Entry:
     pdo_mappable: bool = False
     #: values a write may take, when the range alone does not say it (e.g. mode codes)
     allowed: tuple[int, ...] | None = None
+    #: values a write may take outside [minimum, maximum] (0x1006: 0 = not used, CiA 301)
+    also: tuple[int, ...] = ()
     doc: str = ""
 
     @property

@@ -60,6 +60,9 @@ ABORT_NO_OBJECT = 0x0602_0000
 ABORT_LENGTH = 0x0607_0010
 ABORT_LENGTH_HIGH = 0x0607_0012
 ABORT_LENGTH_LOW = 0x0607_0013
+ABORT_NOT_MAPPABLE = 0x0604_0041
+ABORT_PDO_LENGTH = 0x0604_0042
+ABORT_INCOMPATIBLE = 0x0604_0043
 ABORT_NO_SUBINDEX = 0x0609_0011
 ABORT_RANGE = 0x0609_0030
 ABORT_RANGE_HIGH = 0x0609_0031
@@ -79,6 +82,9 @@ ABORT_CODES: dict[int, str] = {
     ABORT_LENGTH: "data type does not match, length of service parameter does not match",
     ABORT_LENGTH_HIGH: "data type does not match, length of service parameter too high",
     ABORT_LENGTH_LOW: "data type does not match, length of service parameter too low",
+    ABORT_NOT_MAPPABLE: "object cannot be mapped to the PDO",
+    ABORT_PDO_LENGTH: "the number and length of the objects to be mapped would exceed PDO length",
+    ABORT_INCOMPATIBLE: "general parameter incompatibility reason",
     ABORT_NO_SUBINDEX: "sub-index does not exist",
     ABORT_RANGE: "invalid value for parameter",
     ABORT_RANGE_HIGH: "value of parameter written too high",

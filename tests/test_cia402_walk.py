@@ -151,9 +151,11 @@ def test_power_up_passes_through_not_ready_to_switch_on() -> None:
 
 
 def test_switching_on_needs_nmt_operational() -> None:
-    """In PRE-OPERATIONAL the drive may be shut down but not switched on (SDO controlword)."""
+    """In PRE-OPERATIONAL the drive may be shut down but not switched on (SDO controlword): a
+    switching-on command is answered 0x08000022, not acknowledged and ignored (issue 15 item 7)."""
     dut = AxisFirmware(1)
     dut.board.rdc = FixedRdc(0)
-    for cw in (0x06, 0x07, 0x0F):
-        assert sdo_write(dut, 0x6040, 0, struct.pack("<H", cw)) == 0
+    assert sdo_write(dut, 0x6040, 0, struct.pack("<H", 0x06)) == 0
+    for cw in (0x07, 0x0F):
+        assert sdo_write(dut, 0x6040, 0, struct.pack("<H", cw)) == 0x0800_0022
     assert observed(dut) == "READY TO SWITCH ON"

@@ -24,7 +24,7 @@ from hil.clock import LockstepClock, RealTimeClock
 from hil.embedded_bus import EmbeddedBus
 from hil.physical import RigParams
 from hil.rig import Rig
-from master import drives
+from master import drives as descriptions
 from master.clock import Clock, WallClock
 from master.lockstep import GrantingClock
 from master.master import Master
@@ -56,12 +56,12 @@ class SessionConfig:
     profile: str = "icddr"
     #: the bus description the master starts the drives from (None: the profile's shipped one,
     #: ``protocol/buses/<profile>.toml``; profile "none": no description, SPEC.md's axes)
-    drives: drives.Bus | None = None
+    drives: descriptions.Bus | None = None
 
-    def bus(self) -> drives.Bus | None:
+    def bus(self) -> descriptions.Bus | None:
         if self.drives is not None or self.profile == "none":
             return self.drives
-        return drives.load(drives.builtin(self.profile))
+        return descriptions.load(descriptions.builtin(self.profile))
 
 
 def _rig_kw(cfg: SessionConfig) -> dict[str, Any]:

@@ -153,7 +153,10 @@ async def run_chapter5(mst: Master, cfg: Chapter5Config | None = None,
     say("selected", 1.0, {"estimate": sel.theta, "structure": sel.structure})
 
     # ---- IJ tuning (section 5.3)
-    if cfg.tune_ij:
+    #: a drive without the IJ tuning writes (0x2004) runs profile position on its own loop
+    tunable = all(mst.axes[n].drive is None or mst.axes[n].drive.has("tuning")  # type: ignore[union-attr]
+                  for n in exp.nodes)
+    if cfg.tune_ij and tunable:
         coeffs, trials = await ij_tuning.tune(mst, exp.nodes, theta, exp.mode, say)
         res.ij_trials = trials
     else:

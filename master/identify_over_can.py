@@ -158,6 +158,8 @@ async def excite(mst: Master, nodes: tuple[int, int], spec: ExcitationSpec, phas
         await set_mode(nid, Mode.CYCLIC_VOLTAGE)
     await mst.sleep(0.002)
     tripped = False
+    #: demands that act from the SYNC after the next (CiA 402 cst): U(k) is held over sample k+1
+    delay = max(mst.demand_delay(n) for n in nodes)
     for k in range(spec.samples):
         counter, _ = await mst.sync()
         a = np.array([(mst.axes[n].position or 0) / COUNTS_PER_RAD for n in nodes])
@@ -173,6 +175,8 @@ async def excite(mst: Master, nodes: tuple[int, int], spec: ExcitationSpec, phas
             if k >= 100 and k % 50 == 0:  # ED on the data so far (a few ms)
                 info["estimate"] = _ed_so_far(A[:k + 1], U[:k + 1], dt)
             progress(label, (k + 1) / spec.samples, info)
+    if delay:  # what acted over each sample
+        U = np.vstack([np.zeros((delay, U.shape[1])), U[:-delay]])
     return U, A, tripped
 
 

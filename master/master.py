@@ -548,6 +548,14 @@ class Master:
             ax.booted = False
         self.operating = True
 
+    def demand_delay(self, node: int) -> int:
+        """Periods between the SYNC after which a demand is sent and the SYNC from which it acts:
+        0 on an IC DDR axis (mode -1 applies a DEMAND within its period), 1 in CiA 402's cyclic
+        synchronous modes (the drive takes its target at the next SYNC)."""
+        drive = self.axes[node].drive
+        return 1 if self.axes[node].link is not None and drive is not None and \
+            drive.fdc_mode in (8, 10) else 0
+
     def mode_for(self, node: int, mode: Mode) -> int | None:
         """The drive's mode for one the chapter-5 code asks for: mode -1 is the description's FDC
         mode, profile position its IJ mode; None where the drive has no such mode."""
@@ -589,7 +597,8 @@ class Master:
         drive = ax.drive
         assert drive is not None
         scale = drive.counts_per_rev / 65536
-        dist = abs(target - (ax.position or 0)) * scale
+        here = int(await self.read(node, startup.POSITION_ACTUAL))  # [drive counts]
+        dist = abs(target * scale - here)
         t_s = duration_ms / 1000
         vel = max(1, int(round(2 * dist / t_s)))
         acc = max(1, int(round(2 * math.pi * dist / t_s ** 2)))

@@ -35,13 +35,12 @@ from protocol.faults import FaultCode
 from protocol.od import Value
 from protocol.sdo import ABORT_DEVICE_STATE, SdoAbort
 from protocol.states import NmtState
-from protocol.timing import TICK_HZ
+from protocol.timing import GENERIC_BOOT_MS, GENERIC_TRANSITION_MS, TICK_HZ
 
 S = DriveState
-#: Defaults of the settable timings [ms] (the contract: drives boot in about a second, and take
-#: tens of milliseconds per CiA 402 transition).
-DEFAULT_BOOT_MS: int = 1000
-DEFAULT_TRANSITION_MS: int = 10
+#: Defaults of the settable timings [ms] (``protocol.timing``).
+DEFAULT_BOOT_MS: int = GENERIC_BOOT_MS
+DEFAULT_TRANSITION_MS: int = GENERIC_TRANSITION_MS
 #: 1 per mille of torque (0x6071, 0x6072, 0x6077) = 32 voltage demand counts (one 11-bit PWM step:
 #: the drive's "torque" is the phase voltage amplitude; the IC DDR has no current loop).
 COUNTS_PER_PERMILLE: int = 32

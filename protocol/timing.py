@@ -49,3 +49,8 @@ def ticks_from_s(seconds: float) -> int:
 def s_from_ticks(ticks: int) -> float:
     """Convert MSRC ticks to seconds."""
     return ticks / TICK_HZ
+
+#: The generic profile's settable timings, defaults [ms] (SPEC.md, "The generic profile"): drives
+#: boot in about a second and take tens of milliseconds per CiA 402 transition.
+GENERIC_BOOT_MS: int = 1000
+GENERIC_TRANSITION_MS: int = 10

@@ -170,11 +170,19 @@ def test_profile_position_handshake_and_target_reached(bench: Bench) -> None:
 
 @pytest.mark.parametrize("method, offset", [(-1, 0), (-1, 100), (37, 500)])
 def test_homing_sets_the_reference(bench: Bench, method: int, offset: int) -> None:
-    """Homing: before the start bits 12/10 = 0/1; after bit 4, attained (bits 12 and 10), and
-    0x6064 = the plant's joint angle + 0x607C (method -1, the icddr reference) or 0x607C (37)."""
+    """Homing: the arm first moved 3000 counts away in csp; in mode 6 before the start bits 12/10
+    = 0/1; after bit 4, attained (bits 12 and 10), and 0x6064 = the plant's joint angle + 0x607C
+    (method -1, the icddr reference) or 0x607C (37)."""
     assert bench.write(1, 0x6098, 0, struct.pack("<b", method)) == 0
     assert bench.write(1, 0x607C, 0, struct.pack("<i", offset)) == 0
-    bench.enable(1, 6)
+    bench.enable(1, 8)
+    bench.sync_on = True
+    away = int(round(bench.angle_counts(0))) + 3000
+    assert bench.write(1, 0x607A, 0, struct.pack("<i", away)) == 0
+    bench.run_ms(1500)
+    assert abs(bench.angle_counts(0) - away) < 100
+    assert bench.write(1, 0x6060, 0, b"\x06") == 0
+    bench.run_ms(20)
     assert bench.statusword() & 0x3400 == 0x0400
     bench.send(0x201, struct.pack("<H", 0x1F))
     bench.run_ms(20)

@@ -12,6 +12,8 @@ import pytest
 from axis_fw.board import Board
 from axis_fw.firmware import AxisFirmware
 from axis_fw.generic import GenericAxisFirmware
+from hil.cli import main
+from hil.rig import axis_factory
 from protocol.timing import TICK_HZ
 from tests.helpers import FixedRdc, master_heartbeat, nmt, sdo_exchange, sdo_write
 
@@ -189,3 +191,32 @@ def test_item_7_node_details(profile: str) -> None:
     assert sdo_write(fw, 0x6040, 0, b"\x07\x00") == 0x0800_0022
     assert sdo_write(fw, 0x6040, 0, b"\x0f\x00") == 0x0800_0022
     assert sdo_read(fw, 0x1018, 1) == (0, 0x4943_4444)
+
+
+@pytest.mark.parametrize(("args", "option", "accepted"), [
+    (["rig", "--profile", "cia402"], "--profile", "icddr"),
+    (["rig", "--boot-ms", "5"], "--boot-ms", "--profile generic"),
+    (["rig", "--profile", "generic", "--transition-ms", "-1"], "--transition-ms", "[0, 10000]"),
+    (["conformance", "--profile", "x"], "--profile", "generic"),
+])
+def test_bad_profile_options_are_one_line(args: list[str], option: str, accepted: str,
+                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """`hil rig` / `hil conformance`: a bad --profile or generic-only timing is one line naming
+    the option and what it accepts, exit 2, before anything runs."""
+    with pytest.raises(SystemExit) as exc:
+        main(args)
+    assert exc.value.code == 2
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert out == "" and len(lines) == 1, err
+    assert lines[0].startswith("error: argument " + option) and accepted in lines[0], lines[0]
+
+
+def test_bad_profile_values_in_python_are_one_line() -> None:
+    """Rig / hil.serve: ValueError with one line naming the key and what it accepts."""
+    with pytest.raises(ValueError, match=r"^profile: got 'x'; accepted: icddr, generic$"):
+        axis_factory("x")
+    with pytest.raises(ValueError, match=r"^boot_ms: only the generic profile"):
+        axis_factory("icddr", boot_ms=10)
+    with pytest.raises(ValueError, match=r"^transition_ms: got -5; accepted: 0..10000"):
+        axis_factory("generic", transition_ms=-5)

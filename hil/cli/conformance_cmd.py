@@ -17,6 +17,8 @@ from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args
 from hil.cli.validate import output_file
 from hil.conformance import Report, all_names, run_embedded, run_on_bus
+from hil.conformance.profile import for_profile
+from protocol.dictionary import PROFILES
 
 
 def register(sub: Any) -> None:
@@ -39,6 +41,10 @@ def register(sub: Any) -> None:
     p.add_argument("--lockstep", action="store_true",
                    help="with --channel: lockstep with `python -m hil rig --lockstep` in another "
                    "process, through time grants on the bus (default off: real time)")
+    p.add_argument("--profile", default="icddr", choices=PROFILES, metavar="NAME",
+                   help=f"the node's profile, one of: {', '.join(PROFILES)}: its EDS picks the "
+                   "checks that apply (the others are skipped, naming the objects the EDS lacks); "
+                   "the embedded rig emulates it (default icddr)")
     p.add_argument("--list", action="store_true", help="list the check names and exit (default off)")
     p.set_defaults(func=run)
 
@@ -70,11 +76,14 @@ def run(args: argparse.Namespace) -> int:
                          "between processes: give --interface and --channel (e.g. socketcan vcan0)")
     wall0 = time.perf_counter()
     if embedded:
-        report = run_embedded(node, args.patterns, test_port=not args.no_test_port)
+        report = run_embedded(node, args.patterns, test_port=not args.no_test_port,
+                              profile=args.profile)
     else:
-        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep)
+        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep,
+                            profile=args.profile)
     wall = time.perf_counter() - wall0
     print_table(report)
+    print(f"\n{picked(report, for_profile(args.profile, node).eds.name)}")
     where = "virtual (lockstep)" if embedded or args.lockstep else "wall-clock"
     print(f"\n{summary(report)}; {report.clock_time_s:.1f} s of {where} time in {wall:.1f} s")
     if args.json_path:
@@ -83,6 +92,16 @@ def run(args: argparse.Namespace) -> int:
     if report.lost:  # on stderr too: the table may go to a file
         print(f"error: conformance cut short, {summary(report)}: {report.lost}", file=sys.stderr)
     return 0 if report.passed else 1
+
+
+def picked(report: Report, eds: str) -> str:
+    """Which checks the EDS picked: how many ran, and the objects whose absence skipped the rest."""
+    mark = f"skipped: the EDS ({eds}) has no "
+    lacking = sorted({c.detail[len(mark):] for c in report.checks if c.detail.startswith(mark)})
+    skipped = sum(1 for c in report.checks if c.detail.startswith(mark))
+    return (f"checks picked from {eds}: {len(report.checks) - skipped} apply, {skipped} skipped "
+            f"(the EDS has no {'; '.join(lacking)})" if skipped else
+            f"checks picked from {eds}: all {len(report.checks)} apply")
 
 
 def summary(report: Report) -> str:

@@ -9,10 +9,11 @@ import sys
 import threading
 from typing import Any
 
+from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS
 from hil.buses import can_log, node_buses
 from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
-from hil.cli.validate import bounded_float, output_file
+from hil.cli.validate import bounded_float, bounded_int, output_file
 from hil.physical import RigParams
 from hil.rig import Rig
 from hil.rig_server import (
@@ -23,6 +24,7 @@ from hil.rig_server import (
     serve_lockstep,
 )
 from master.rtstats import RtStats
+from protocol.dictionary import PROFILES
 from protocol.timing import FEEDBACK_WINDOW_US, TICK_HZ
 
 #: ``--duration`` upper bound [s] (11.6 days of protocol time).
@@ -39,6 +41,15 @@ def register(sub: Any) -> None:
         "runs only as far as the master's time grants.")
     add_bus_args(p, interface="socketcan", channel="vcan0")
     add_rig_args(p)
+    p.add_argument("--profile", default="icddr", choices=PROFILES, metavar="NAME",
+                   help=f"the emulated axes' profile, one of: {', '.join(PROFILES)} (default icddr; "
+                   "generic: a CiA 402 drive as vendors ship them, protocol/generic_axis.eds)")
+    p.add_argument("--boot-ms", type=bounded_int(0, 60_000), default=None, metavar="MS",
+                   help="generic profile: power-on or reset to the boot-up message [ms], in "
+                   f"[0, 60000] (default {DEFAULT_BOOT_MS})")
+    p.add_argument("--transition-ms", type=bounded_int(0, 10_000), default=None, metavar="MS",
+                   help="generic profile: a controlword acts this long after it arrives [ms], in "
+                   f"[0, 10000] (default {DEFAULT_TRANSITION_MS})")
     p.add_argument("--duration", type=bounded_float(0, MAX_DURATION_S, "s", lo_open=True),
                    default=None, metavar="S",
                    help="stop after this much protocol time [s], in (0, 1e6] (default: until "
@@ -72,18 +83,25 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.lockstep and args.time_scale != 1.0:
         args.parser.error("argument --time-scale: not with --lockstep (lockstep has no wall clock)")
+    if args.profile != "generic":
+        for flag, value in (("--boot-ms", args.boot_ms), ("--transition-ms", args.transition_ms)):
+            if value is not None:
+                args.parser.error(f"argument {flag}: only with --profile generic")
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
     with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2) as buses:
         forward = log.on_message_received if log else None
         if args.lockstep:
-            rig = Rig(buses, params, seed=args.seed, log=forward)
+            rig = Rig(buses, params, seed=args.seed, log=forward, profile=args.profile,
+                      boot_ms=args.boot_ms, transition_ms=args.transition_ms)
         else:
             rig = Rig(buses, params, seed=args.seed,
                       log=LatencyTap(forward, stats, (1, 2), args.time_scale,
-                                     args.feedback_window / 1000.0))
+                                     args.feedback_window / 1000.0), profile=args.profile,
+                      boot_ms=args.boot_ms, transition_ms=args.transition_ms)
         mode = "lockstep" if args.lockstep else f"real time x{args.time_scale:g}"
-        print(f"rig: axes {rig.node_ids} on {args.interface}:{args.channel}, {mode}; Ctrl-C stops",
+        print(f"rig: axes {rig.node_ids} ({args.profile} profile) on {args.interface}:"
+              f"{args.channel}, {mode}; Ctrl-C stops",
               file=sys.stderr, flush=True)
         if args.lockstep:
             end = None if args.duration is None else int(round(args.duration * TICK_HZ))

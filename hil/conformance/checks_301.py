@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import struct
 
-from hil.conformance.context import CYCLE_S, SETTLE_S, Ctx
+from hil.conformance.context import CYCLE_S, Ctx
 from hil.conformance.link import abort_code
 from hil.conformance.suite import check
 from protocol import sdo
 from protocol.cia402 import CW_SHUTDOWN
-from protocol.dictionary import DEVICE_TYPE, DICTIONARY, PROTOCOL_VERSION, Ix
+from protocol.dictionary import DEVICE_TYPE, DICTIONARY, Ix
 from protocol.faults import FAULT_TABLE, FaultCode
 from protocol.ids import FunctionCode
 from protocol.od import Access
@@ -58,8 +58,9 @@ async def identity(ctx: Ctx) -> None:
     ctx.record("identity.device_type", dtype == DEVICE_TYPE, f"0x{dtype:08X}", f"== 0x{DEVICE_TYPE:08X}",
                "0x1000: profile 402, servo drive (SPEC.md, Object dictionary)")
     rev = await link.read_int(Ix.IDENTITY, 3)
-    ctx.record("identity.protocol_major", rev >> 16 == PROTOCOL_VERSION[0], rev >> 16,
-               f"== {PROTOCOL_VERSION[0]}", f"0x1018:03 = 0x{rev:08X} (major << 16 | minor)")
+    major = ctx.profile.revision >> 16  # the EDS's RevisionNumber
+    ctx.record("identity.protocol_major", rev >> 16 == major, rev >> 16,
+               f"== {major}", f"0x1018:03 = 0x{rev:08X} (major << 16 | minor; the EDS's major)")
     count = await link.read_int(Ix.IDENTITY, 0)
     values = [await link.read_int(Ix.IDENTITY, k) for k in (1, 2, 3, 4)]
     ctx.record("identity.record", count == 4, count, "== 4",
@@ -145,16 +146,18 @@ async def nmt_states(ctx: Ctx) -> None:
                f"{'answered' if answers else 'silent'}", "TPDOs 0, SDO answered",
                "a SYNC and an SDO upload of 0x1000 in PRE-OPERATIONAL")
     link.control(CW_SHUTDOWN)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     st = await ctx.state()
     ctx.record("nmt.preop.rpdo_ignored", st == "SWITCH ON DISABLED", st, "== SWITCH ON DISABLED",
                "CONTROL (RPDO2) shutdown in PRE-OPERATIONAL is dropped (CiA 301: no PDO)")
     link.nmt(NmtCommand.START)
     hb = await _heartbeat_state(ctx)
     tpdos = await _tpdos_after_sync(ctx, 2)
-    ctx.record("nmt.start.operational", hb == NmtState.OPERATIONAL and tpdos == 2,
-               f"heartbeat {_hex(hb)}, TPDOs {tpdos}", "heartbeat 0x05, TPDOs 2",
-               "NMT START: the next heartbeat and a SYNC's FEEDBACK + STATUS")
+    want = ctx.profile.sync_tpdos
+    ctx.record("nmt.start.operational", hb == NmtState.OPERATIONAL and tpdos == want,
+               f"heartbeat {_hex(hb)}, TPDOs {tpdos}", f"heartbeat 0x05, TPDOs {want}",
+               "NMT START: the next heartbeat and a SYNC's synchronous TPDOs (the EDS's: "
+               "FEEDBACK + STATUS in the icddr profile)")
     link.nmt(NmtCommand.STOP)
     hb = await _heartbeat_state(ctx)
     ctx.record("nmt.stop.stopped", hb == NmtState.STOPPED, _hex(hb), "== 0x04",
@@ -186,7 +189,7 @@ async def emcy_by_state(ctx: Ctx) -> None:
     link = ctx.link
     bad = (0x000, bytes([0x07, ctx.node]))  # NMT command 7: malformed (SPEC.md, Faults)
     link.nmt(NmtCommand.STOP)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     mark = link.mark()
     link.send_raw(*bad)
     await link.sleep(0.01)
@@ -205,7 +208,7 @@ async def emcy_by_state(ctx: Ctx) -> None:
                f"== 0x{want:04X}", "EMCYs within 10 ms of the same frame in PRE-OPERATIONAL")
 
 
-@check("nmt.reset_comm.defaults", "nmt.reset_node.defaults")
+@check("nmt.reset_comm.defaults", "nmt.reset_node.defaults", needs=(Ix.DEMAND_LIMIT,))
 async def nmt_resets(ctx: Ctx) -> None:
     """RESET_COMM restores 0x1000..0x1FFF only (0x1017 back, 0x2001 kept); RESET_NODE restores
     every object (0x2001 back)."""
@@ -246,7 +249,7 @@ async def sdo_transfers(ctx: Ctx) -> None:
     ctx.record("sdo.expedited_download", resp == want and back == 70,
                f"{resp.hex(' ') if resp else 'none'}; read back {back}", f"{want.hex(' ')}; read back 70",
                "download 0x1017 = 70 (command 0x2B, 2 bytes)")
-    name = str(DICTIONARY.entry(Ix.DEVICE_NAME).default_for(ctx.node)).encode("ascii")
+    name = str(ctx.profile.dictionary.entry(Ix.DEVICE_NAME).default_for(ctx.node)).encode("ascii")
     got, detail = await _segmented_upload(ctx, Ix.DEVICE_NAME)
     ctx.record("sdo.segmented_upload", got == name, len(got) if got is not None else None,
                f"== {len(name)}", f"0x1008 in 7-byte segments, toggle alternating: {detail}", "bytes")
@@ -287,8 +290,8 @@ async def _segmented_download(ctx: Ctx, index: int, value: bytes) -> tuple[bool,
 
 
 # ----------------------------------------------------------------------------- SDO aborts
-def _write_only() -> tuple[int, int] | None:
-    for e in DICTIONARY.entries():
+def _write_only(ctx: Ctx) -> tuple[int, int] | None:
+    for e in ctx.profile.dictionary.entries():
         if e.access is Access.WO:
             return e.index, e.subindex
     return None
@@ -327,7 +330,7 @@ async def sdo_aborts(ctx: Ctx) -> None:
                   sdo.ABORT_COMMAND, "block upload initiate (ccs 5)")
     _record_abort(ctx, "sdo.abort.no_transfer", await _abort_of(ctx, sdo.upload_segment_request(0)),
                   sdo.ABORT_COMMAND, "an upload segment with no transfer in progress")
-    wo = _write_only()
+    wo = _write_only(ctx)
     if wo is None:
         ctx.record("sdo.abort.write_only", True, None, f"== 0x{sdo.ABORT_WRITE_ONLY:08X}",
                    "skipped: not provokable, the dictionary has no write-only object", skipped=True)
@@ -337,7 +340,7 @@ async def sdo_aborts(ctx: Ctx) -> None:
     _record_abort(ctx, "sdo.abort.read_only",
                   await _abort_of(ctx, _download(Ix.DEVICE_TYPE, 0, bytes(4))),
                   sdo.ABORT_READ_ONLY, "download to 0x1000 (read-only)")
-    missing = next(i for i in range(0x5FFF, 0x1FFF, -1) if i not in DICTIONARY)
+    missing = next(i for i in range(0x5FFF, 0x1FFF, -1) if i not in ctx.profile.dictionary)
     _record_abort(ctx, "sdo.abort.no_object", await _abort_of(ctx, _upload(missing)),
                   sdo.ABORT_NO_OBJECT, f"upload of 0x{missing:04X} (not in the dictionary)")
     _record_abort(ctx, "sdo.abort.length_high",
@@ -350,17 +353,26 @@ async def sdo_aborts(ctx: Ctx) -> None:
                   sdo.ABORT_NO_SUBINDEX, "upload of 0x1018:09")
     _record_abort(ctx, "sdo.abort.value", await _abort_of(ctx, _download(Ix.MODES, 0, b"\x05")),
                   sdo.ABORT_RANGE, "0x6060 = 5 (not a mode of this drive)")
-    hi = int(DICTIONARY.entry(Ix.CYCLE_PERIOD).maximum or 0) + 1
+    hi = int(ctx.profile.dictionary.entry(Ix.CYCLE_PERIOD).maximum or 0) + 1
     _record_abort(ctx, "sdo.abort.range_high",
                   await _abort_of(ctx, _download(Ix.CYCLE_PERIOD, 0, struct.pack("<I", hi))),
                   sdo.ABORT_RANGE_HIGH, f"0x1006 = {hi} us (above its maximum)")
-    lo = int(DICTIONARY.entry(Ix.CYCLE_PERIOD).minimum or 0) - 1
+    lo = int(ctx.profile.dictionary.entry(Ix.CYCLE_PERIOD).minimum or 0) - 1
     _record_abort(ctx, "sdo.abort.range_low",
                   await _abort_of(ctx, _download(Ix.CYCLE_PERIOD, 0, struct.pack("<I", lo))),
                   sdo.ABORT_RANGE_LOW, f"0x1006 = {lo} us (below its minimum)")
-    _record_abort(ctx, "sdo.abort.device_state", await _abort_of(ctx, _download(Ix.MODES, 0, b"\x01")),
-                  sdo.ABORT_DEVICE_STATE, "0x6060 = 1 (profile position) on an uncalibrated axis "
-                  "(after NMT RESET_NODE)")
+    if Ix.ROT_OFFSET in ctx.profile.objects:
+        _record_abort(ctx, "sdo.abort.device_state",
+                      await _abort_of(ctx, _download(Ix.MODES, 0, b"\x01")),
+                      sdo.ABORT_DEVICE_STATE, "0x6060 = 1 (profile position) on an uncalibrated axis "
+                      "(after NMT RESET_NODE)")
+    else:  # a drive without RotOffset: switching on by SDO in PRE-OPERATIONAL
+        await link.write(Ix.CONTROLWORD, 0, CW_SHUTDOWN)
+        await link.sleep(ctx.settle_s)
+        _record_abort(ctx, "sdo.abort.device_state",
+                      await _abort_of(ctx, _download(Ix.CONTROLWORD, 0, b"\x07\x00")),
+                      sdo.ABORT_DEVICE_STATE, "0x6040 = 0x0007 (switch on) by SDO in "
+                      "PRE-OPERATIONAL, after shutdown")
 
 
 @check("sdo.abort.server_timeout")

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from canopen.profiles.p402 import State402
 
-from hil.conformance.context import P402_NAME, SETTLE_S, Ctx
+from hil.conformance.context import P402_NAME, Ctx
 from hil.conformance.suite import check
 from protocol.cia402 import (
     CW_DISABLE_VOLTAGE,
@@ -141,7 +141,7 @@ async def _time_to(ctx: Ctx, state: str, timeout_s: float, step_s: float = 0.001
 
 
 @check("cia402.T12.quick_stop_done", "cia402.quick_stop_option_0", "cia402.leave_operational",
-       "cia402.start_does_not_cancel_stop")
+       "cia402.start_does_not_cancel_stop", needs=(Ix.STOP_HOLD_MS,))
 async def quick_stops(ctx: Ctx) -> None:
     """Quick stop option 2 holds 0x200A ms then T12; option 0 is T11+T12 at once; an NMT command
     leaving OPERATIONAL is a quick stop, and NMT START does not cancel it."""
@@ -163,12 +163,12 @@ async def quick_stops(ctx: Ctx) -> None:
     await ctx.enable(0)
     got = await ctx.control(CW_QUICK_STOP)
     ctx.record("cia402.quick_stop_option_0", got == sod, got, f"== {sod}",
-               f"quick stop with 0x605A = 0: T11 and T12 within {SETTLE_S * 1e3:g} ms")
+               f"quick stop with 0x605A = 0: T11 and T12 within {ctx.settle_s * 1e3:g} ms")
     await ctx.reset()
     await link.write(Ix.STOP_HOLD_MS, 0, int(hold_s * 1000))
     await ctx.enable(0)
     link.nmt(NmtCommand.ENTER_PREOP)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     during = await ctx.state()
     t = await _time_to(ctx, sod, 2 * hold_s + 0.05)
     qsa = P402_NAME[S.QUICK_STOP_ACTIVE]
@@ -179,7 +179,7 @@ async def quick_stops(ctx: Ctx) -> None:
     await link.write(Ix.STOP_HOLD_MS, 0, int(hold_s * 1000))
     await ctx.enable(0)
     link.control(CW_QUICK_STOP)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     link.nmt(NmtCommand.START)
     await link.sleep(hold_s + 0.01)
     got = await ctx.state()
@@ -198,21 +198,24 @@ async def modes_and_bits(ctx: Ctx) -> None:
     await ctx.calibrate()
     sw_cal = await ctx.statusword()
     shown = []
-    for mode in (Mode.PROFILE_POSITION, Mode.CYCLIC_VOLTAGE, Mode.NO_MODE):
-        await link.write(Ix.MODES, 0, int(mode))
+    want = [m for m in ctx.profile.modes if m != int(Mode.COMMISSIONING)][:2] + [int(Mode.NO_MODE)]
+    for mode in want:  # the first two modes 0x6502 names (icddr: 1, -1), then no mode
+        await link.write(Ix.MODES, 0, mode)
         shown.append(int(await link.read(Ix.MODES_DISPLAY)))
-    want = [int(Mode.PROFILE_POSITION), int(Mode.CYCLIC_VOLTAGE), int(Mode.NO_MODE)]
     ctx.record("cia402.mode_display", shown == want, ", ".join(map(str, shown)),
                "== " + ", ".join(map(str, want)), "0x6061 after each write of 0x6060")
     sws = [sw_uncal, sw_cal]
     for cw in PATH[S.OPERATION_ENABLED]:
         await ctx.start()
         link.control(cw)
-        await link.sleep(SETTLE_S)
+        await link.sleep(ctx.settle_s)
         sws.append(await ctx.statusword())
     ctx.record("cia402.statusword.remote", all(sw & Status.REMOTE for sw in sws),
                ", ".join(f"0x{sw:04X}" for sw in sws), "bit 9 set in all",
                "statuswords from SWITCH ON DISABLED to OPERATION ENABLED")
+    if Ix.ROT_OFFSET not in ctx.profile.objects:
+        ctx.skip("cia402.statusword.calibrated", Ix.ROT_OFFSET)
+        return
     ok = not sw_uncal & Status.CALIBRATED and bool(sw_cal & Status.CALIBRATED)
     ctx.record("cia402.statusword.calibrated", ok, f"0x{sw_uncal:04X} -> 0x{sw_cal:04X}",
                "bit 8 clear, then set", "statusword after RESET_NODE, then after 0x2000 written")

@@ -7,7 +7,7 @@ from __future__ import annotations
 import struct
 from collections.abc import Callable
 
-from hil.conformance.context import SETTLE_S, Ctx
+from hil.conformance.context import Ctx
 from hil.conformance.result import EMULATED
 from hil.conformance.suite import check
 from protocol.cia402 import CW_ENABLE_OPERATION, CW_FAULT_RESET, CW_SHUTDOWN, CW_SWITCH_ON
@@ -61,7 +61,7 @@ async def latching(ctx: Ctx) -> None:
                f"0x1003:01 0x{err | int(FaultCode.DANGERFLAG) << 16:08X}, 0x603F 0x{err:04X}",
                "bits 0-15 error code, 16-23 fault code, newest first")
     link.nmt(NmtCommand.START)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     after = await ctx.control(CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION)
     still = await link.read_int(Ix.ERROR_CODE)
     ctx.record("fault.latching", after == "FAULT" and still == err, f"{after}, 0x603F 0x{still:04X}",
@@ -91,7 +91,8 @@ async def reset_and_recovery(ctx: Ctx) -> None:
                "shutdown, switch on, enable after the reset")
 
 
-@check("fault.heartbeat_lost.detect", "fault.heartbeat_lost.stop", "fault.heartbeat_lost.code")
+@check("fault.heartbeat_lost.detect", "fault.heartbeat_lost.stop", "fault.heartbeat_lost.code",
+       needs=(Ix.STOP_HOLD_MS, Ix.FAULT_CODE))
 async def heartbeat_lost(ctx: Ctx) -> None:
     """Master heartbeats stop with the drive enabled: EMCY 0x8130 after the consumer timeout
     (0x1016), then the controlled stop holds 0x200A ms and ends in FAULT; each within one heartbeat

@@ -10,7 +10,6 @@ from hil.conformance.context import (
     COMMISSIONING_TIMEOUT_S,
     CYCLE_S,
     RX_LATENCY_S,
-    SETTLE_S,
     SYNC_TO_TPDO_S,
     Ctx,
     p402_state,
@@ -44,7 +43,8 @@ async def _answer(ctx: Ctx, counter: int | None) -> tuple[float, m.Feedback | No
 
 
 # ----------------------------------------------------------------------------- timing
-@check("timing.sync_to_feedback", "timing.sync_to_status", "timing.counter_echo")
+@check("timing.sync_to_feedback", "timing.sync_to_status", "timing.counter_echo",
+       needs=(Ix.SYNC_ECHO, Ix.AXIS_FLAGS, Ix.DEMAND_APPLIED))
 async def sync_latency(ctx: Ctx) -> None:
     """FEEDBACK and STATUS leave at most receive latency + 10 slices after the SYNC, whatever the
     SYNC's phase in the node's 16-slice cycle; FEEDBACK byte 6 echoes the SYNC's counter."""
@@ -84,7 +84,7 @@ async def sync_latency(ctx: Ctx) -> None:
                + (f"; wrong: {wrong[:4]}" if wrong else ""))
 
 
-@check("timing.counter_echo_own_count")
+@check("timing.counter_echo_own_count", needs=(Ix.SYNC_ECHO,))
 async def own_count(ctx: Ctx) -> None:
     """SYNCs without a counter (0x1019 = 0): the node counts them itself, 1..240, one per SYNC."""
     link = ctx.link
@@ -120,7 +120,8 @@ async def _demand_cycle(ctx: Ctx, counter: int, demands: list[tuple[int, int]]
     return fb, st
 
 
-@check("rpdo.fresh_demand_applied", "rpdo.stale_refused", "rpdo.stale_counted")
+@check("rpdo.fresh_demand_applied", "rpdo.stale_refused", "rpdo.stale_counted",
+       needs=(Ix.VOLTAGE_DEMAND, Ix.DEMAND_COUNTER, Ix.STALE_DEMANDS))
 async def stale(ctx: Ctx) -> None:
     """A DEMAND carrying the last SYNC's counter is applied; one with any other counter (the SYNC
     before, or one from the future) is refused and counted at 0x2009."""
@@ -145,7 +146,7 @@ async def stale(ctx: Ctx) -> None:
 
 
 @check("rpdo.demand_clamp.default", "rpdo.demand_clamp.negative", "rpdo.demand_clamp.internal_limit_bit",
-       "rpdo.demand_clamp.configured")
+       "rpdo.demand_clamp.configured", needs=(Ix.VOLTAGE_DEMAND, Ix.DEMAND_LIMIT))
 async def clamp(ctx: Ctx) -> None:
     """DEMANDs beyond 0x2001 (default 26000) are applied at the limit, either sign, with
     statusword bit 11 (internal limit); a written 0x2001 takes effect."""
@@ -175,7 +176,8 @@ async def clamp(ctx: Ctx) -> None:
                "after 0x2001 := 5000 and DEMAND 8000", "counts")
 
 
-@check("rpdo.demand_timeout", "rpdo.demand_timeout.fault")
+@check("rpdo.demand_timeout", "rpdo.demand_timeout.fault",
+       needs=(Ix.VOLTAGE_DEMAND, Ix.DEMAND_COUNTER))
 async def demand_timeout(ctx: Ctx) -> None:
     """Mode -1, 0x1006 = 10 ms: one SYNC and one DEMAND, then silence; the axis faults
     (DEMAND_TIMEOUT) after three periods, no sooner, within one cycle and the latencies after."""
@@ -204,7 +206,8 @@ async def demand_timeout(ctx: Ctx) -> None:
 
 
 # ----------------------------------------------------------------------------- position limits
-@check("limits.outward_blocked", "limits.inward_allowed", "limits.dangerflag")
+@check("limits.outward_blocked", "limits.inward_allowed", "limits.dangerflag",
+       needs=(Ix.VOLTAGE_DEMAND, Ix.DANGER_MARGIN))
 async def soft_limits(ctx: Ctx) -> None:
     """Beyond a soft limit (0x607D) a demand driving further out is blocked (bit 11), one driving
     back in is applied; beyond the limit by more than the danger margin (0x2002) the axis faults
@@ -245,7 +248,7 @@ async def soft_limits(ctx: Ctx) -> None:
 
 
 # ----------------------------------------------------------------------------- commissioning
-@check("commissioning.completes", "commissioning.statusword")
+@check("commissioning.completes", "commissioning.statusword", needs=(Ix.ROT_OFFSET,))
 async def commissioning(ctx: Ctx) -> None:
     """Mode -2 (appendix B): commissioning ends with statusword bit 12 (done), bit 13 clear and
     bit 8 (RotOffset known), and 0x2000 holds the RotOffset found."""
@@ -284,7 +287,8 @@ def _unknown(node: int) -> list[tuple[int, bytes, str]]:
 
 
 @check("malformed.short_frames_counted", "malformed.unknown_ids_counted", "malformed.emcy",
-       "malformed.other_nodes_ignored", "malformed.longer_frame_accepted", "malformed.not_fatal")
+       "malformed.other_nodes_ignored", "malformed.longer_frame_accepted", "malformed.not_fatal",
+       needs=(Ix.RX_ERRORS, Ix.SYNC_ECHO))
 async def malformed(ctx: Ctx) -> None:
     """Short frames, out-of-protocol values and unknown ids of the node are counted one each
     (0x2005), reported by EMCY 0x8200 (rate-limited) and dropped; frames for other nodes are
@@ -298,14 +302,14 @@ async def malformed(ctx: Ctx) -> None:
     for can_id, data, _ in bad:
         link.send_raw(can_id, data)
         await link.sleep(CYCLE_S)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     c1 = await link.read_int(Ix.RX_ERRORS)
     ctx.record("malformed.short_frames_counted", c1 - c0 == len(bad), c1 - c0, f"== {len(bad)}",
                "0x2005 increase after: " + ", ".join(d for _, _, d in bad))
     for can_id, data, _ in _unknown(ctx.node):
         link.send_raw(can_id, data)
         await link.sleep(CYCLE_S)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     c2 = await link.read_int(Ix.RX_ERRORS)
     unknown = _unknown(ctx.node)
     ctx.record("malformed.unknown_ids_counted", c2 - c1 == len(unknown), c2 - c1, f"== {len(unknown)}",
@@ -320,13 +324,13 @@ async def malformed(ctx: Ctx) -> None:
     mark = link.mark()
     for can_id, data in ((0x600 + other, bytes(8)), (0x200 + other, b"\x01"), (0x100 + other, bytes(8))):
         link.send_raw(can_id, data)
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     c3 = await link.read_int(Ix.RX_ERRORS)
     answered = link.since(mark, FunctionCode.SDO_TX)[:-1]  # the last one answered the read above
     ctx.record("malformed.other_nodes_ignored", c3 == c2 and not answered, c3 - c2, "== 0",
                f"0x2005 increase after frames for node {other} (and no SDO response)")
     link.send_raw(0x300 + ctx.node, struct.pack("<H", CW_SHUTDOWN) + bytes(6))
-    await link.sleep(SETTLE_S)
+    await link.sleep(ctx.settle_s)
     after = await ctx.state()
     ctx.record("malformed.longer_frame_accepted", after == "READY TO SWITCH ON", after,
                "== READY TO SWITCH ON", "CONTROL shutdown in 8 bytes from OPERATION ENABLED (T8)")

@@ -9,6 +9,7 @@ from typing import Protocol
 from canopen.profiles.p402 import State402
 
 from hil.conformance.link import NodeLink
+from hil.conformance.profile import SETTLE_S, NodeProfile, for_profile
 from hil.conformance.result import ANY_NODE, CheckResult, Measured
 from protocol.cia402 import (
     CW_DISABLE_VOLTAGE,
@@ -19,10 +20,11 @@ from protocol.cia402 import (
     Mode,
     Status,
 )
-from protocol.dictionary import DICTIONARY, Ix
+from protocol.dictionary import Ix
 from protocol.ids import FunctionCode
+from protocol.sdo import ABORT_DEVICE_STATE
 from protocol.states import NmtCommand
-from protocol.timing import CYCLE_HZ, DISCOVERY_TIMEOUT_S, FEEDBACK_WINDOW_US, TICK_S
+from protocol.timing import CYCLE_HZ, FEEDBACK_WINDOW_US, TICK_S
 
 #: One task-table cycle [s] (0.67 ms): the node reads NMT, CONTROL and SDO once per cycle.
 CYCLE_S: float = 1.0 / CYCLE_HZ
@@ -31,11 +33,12 @@ CYCLE_S: float = 1.0 / CYCLE_HZ
 RX_LATENCY_S: float = 3 * TICK_S
 #: SYNC in the mailbox to the TPDOs on the bus: at most 10 slices (0.42 ms) (SPEC.md, Timing).
 SYNC_TO_TPDO_S: float = 10 * TICK_S
-#: How long a controlword is given to act [s]: receive latency + one cycle, three times over.
-SETTLE_S: float = 0.002
 #: Longest a RotOffset commissioning may take [s]: three field angles, each dwelling 0.7 s at least
 #: and ringing down in 2 to 3 s (axis_fw.calibration); 20 s is a generous bound for any board.
 COMMISSIONING_TIMEOUT_S: float = 20.0
+#: A node whose EDS has no danger margin (0x2002): the soft limits are put this far [counts] / 4
+#: below the position to raise its Dangerflag (beyond any margin up to this).
+UNKNOWN_MARGIN: int = 10000
 
 
 class EmulatedPort(Protocol):
@@ -115,7 +118,11 @@ def p402_state(statusword: int) -> str:
 class Ctx:
     """One run's state: where the results go and the shared steps of the checks."""
 
-    def __init__(self, link: NodeLink, port: EmulatedPort | None, tol: Tolerance) -> None:
+    def __init__(self, link: NodeLink, port: EmulatedPort | None, tol: Tolerance,
+                 profile: NodeProfile | None = None) -> None:
+        self.profile = profile if profile is not None else for_profile("icddr")
+        link.control_cob = self.profile.control_cob
+        self.settle_s = self.profile.settle_s  #: a controlword has acted after this [s]
         self.link = link
         self.port = port
         self.tol = tol
@@ -128,6 +135,12 @@ class Ctx:
     @property
     def node(self) -> int:
         return self.link.node
+
+    def skip(self, name: str, needs: int) -> None:
+        """Record ``name`` as skipped: the EDS has no object ``needs``."""
+        self.results.append(CheckResult(name, True, None, "-", f"skipped: the EDS "
+                                        f"({self.profile.eds.name}) has no 0x{needs:04X}", "",
+                                        self.requires, skipped=True))
 
     def record(self, name: str, passed: bool, measured: Measured, limit: str, detail: str = "",
                unit: str = "", skipped: bool = False) -> None:
@@ -145,14 +158,15 @@ class Ctx:
         boot = b"\x00"
         rx = await link.wait_code(mark, FunctionCode.HEARTBEAT, 0.01, lambda d: d[:1] == boot)
         if rx is None:  # a slow node: look less often (a stamp is late by at most 5 ms)
-            rx = await link.wait_code(mark, FunctionCode.HEARTBEAT, t0 + DISCOVERY_TIMEOUT_S - link.now(),
+            rx = await link.wait_code(mark, FunctionCode.HEARTBEAT,
+                                      t0 + self.profile.boot_timeout_s - link.now(),
                                       lambda d: d[:1] == boot, step_s=0.005)
-        await link.sleep(SETTLE_S)
+        await link.sleep(self.settle_s)
         return None if rx is None else rx.t - t0
 
     async def start(self) -> None:
         self.link.nmt(NmtCommand.START)
-        await self.link.sleep(SETTLE_S)
+        await self.link.sleep(self.settle_s)
 
     # -------------------------------------------------------------- CiA 402
     async def statusword(self) -> int:
@@ -165,18 +179,29 @@ class Ctx:
         """Send controlwords (CONTROL RPDO, or SDO writes of 0x6040), each given SETTLE_S; returns
         the state reached."""
         for cw in controlwords:
-            if via_sdo:
-                await self.link.write(Ix.CONTROLWORD, 0, cw)
+            if via_sdo:  # a refusal (0x08000022: switching on outside OPERATIONAL) is no error here
+                code = await self.link.write_code(Ix.CONTROLWORD, 0, cw)
+                if code not in (0, ABORT_DEVICE_STATE):
+                    await self.link.write(Ix.CONTROLWORD, 0, cw)  # raises, naming the abort
+                if self.settle_s > SETTLE_S:  # a node with a transition latency of its own
+                    await self.link.sleep(self.settle_s)
             else:
                 self.link.control(cw)
-                await self.link.sleep(SETTLE_S)
+                await self.link.sleep(self.settle_s)
+            if cw == CW_ENABLE_OPERATION and self.profile.enable_timeout_s > self.settle_s:
+                # a drive that finds its commutation offset at its first enable: wait for it
+                t0 = self.link.now()
+                state = await self.state()
+                while state == "SWITCHED ON" and self.link.now() - t0 < self.profile.enable_timeout_s:
+                    await self.link.sleep(0.05)
+                    state = await self.state()
         return await self.state()
 
     async def enable(self, mode: int = 0, calibrate: bool = True) -> str:
         """NMT START, RotOffset written (the axis counts as commissioned), the mode, then shutdown,
         switch on, enable operation; returns the state reached."""
         await self.start()
-        if calibrate:
+        if calibrate and Ix.ROT_OFFSET in self.profile.objects:
             await self.calibrate()
         await self.link.write(Ix.MODES, 0, mode)
         return await self.control(CW_SHUTDOWN, CW_SWITCH_ON, CW_ENABLE_OPERATION)
@@ -187,13 +212,14 @@ class Ctx:
         clear it. Returns the state reached."""
         link = self.link
         pos = await link.read_int(Ix.POSITION)
-        margin = await link.read_int(Ix.DANGER_MARGIN)
+        margin = (await link.read_int(Ix.DANGER_MARGIN) if Ix.DANGER_MARGIN in self.profile.objects
+                  else UNKNOWN_MARGIN)
         await link.write(Ix.SOFT_LIMITS, 1, pos - 4 * margin - 20000)
         await link.write(Ix.SOFT_LIMITS, 2, pos - 4 * margin)
-        await link.sleep(SETTLE_S)
+        await link.sleep(self.settle_s)
         for k in (1, 2):
             await link.write(Ix.SOFT_LIMITS, k,
-                             int(DICTIONARY.entry(Ix.SOFT_LIMITS, k).default_for(self.node)))
+                             int(self.profile.dictionary.entry(Ix.SOFT_LIMITS, k).default_for(self.node)))
         return await self.state()
 
     # -------------------------------------------------------------- RotOffset
@@ -202,6 +228,8 @@ class Ctx:
 
         A wrong RotOffset would make every hold of a controlled stop push the arm away instead of
         holding it, and the arm would end up on a soft limit."""
+        if Ix.ROT_OFFSET not in self.profile.objects:
+            return  # the drive finds its commutation offset itself, at its first enable
         if self.rot_offset is None:
             self.commissioning = await self.commission()
             self.rot_offset = self.commissioning.rot_offset if self.commissioning.done else 0

@@ -15,6 +15,7 @@ from hil.clock import LockstepClock
 from hil.conformance.context import Tolerance
 from hil.conformance.link import NodeLink
 from hil.conformance.port import RigPort
+from hil.conformance.profile import for_profile
 from hil.conformance.result import Report
 from hil.conformance.suite import run_checks
 from hil.physical import RigParams
@@ -33,27 +34,30 @@ WALL_STEP_S: float = 0.0002
 RigFactory = Callable[[Sequence[can.BusABC]], Rig]
 
 
-def default_rig(buses: Sequence[can.BusABC]) -> Rig:
-    """Our own node: two emulated axes (1, 2) on the plant."""
-    return Rig(buses, RigParams(), seed=0)
+def default_rig(buses: Sequence[can.BusABC], profile: str = "icddr") -> Rig:
+    """Our own node: two emulated axes (1, 2) on the plant, in ``profile``."""
+    return Rig(buses, RigParams(), seed=0, profile=profile)
 
 
 def run_embedded(node: int = 1, only: Sequence[str] | None = None,
-                 rig_factory: RigFactory = default_rig, test_port: bool = True,
-                 rot_offset: int | None = None) -> Report:
+                 rig_factory: RigFactory | None = None, test_port: bool = True,
+                 rot_offset: int | None = None, profile: str = "icddr") -> Report:
     """Run the suite against axis ``node`` of an in-process rig, in lockstep virtual time.
 
     ``rot_offset``, if given, is written as the axis's RotOffset instead of commissioning it first
     (tests that know it save the few seconds of virtual time commissioning takes)."""
+    prof = for_profile(profile, node)
     with _stamped_buses() as buses:
-        rig = rig_factory(buses[:2])
+        rig = (rig_factory(buses[:2]) if rig_factory is not None
+               else default_rig(buses[:2], profile))
         if node not in rig.node_ids:
             raise ValueError(f"--node: the embedded rig has axes {', '.join(map(str, rig.node_ids))}, "
                              f"got {node}")
         link = NodeLink(buses[2], LockstepClock(rig), node, resolution_s=LOCKSTEP_STEP_S,
                         message_stamps=True)
         port = RigPort(rig, node) if test_port else None
-        return asyncio.run(run_checks(link, port, Tolerance.for_lockstep(), only, rot_offset))
+        return asyncio.run(run_checks(link, port, Tolerance.for_lockstep(), only, rot_offset,
+                                      prof))
 
 
 @contextmanager
@@ -73,14 +77,17 @@ def _stamped_buses() -> Iterator[list[can.BusABC]]:
 
 
 def run_on_bus(interface: str, channel: str | None, node: int, only: Sequence[str] | None = None,
-               rot_offset: int | None = None, lockstep: bool = False) -> Report:
+               rot_offset: int | None = None, lockstep: bool = False, profile: str = "icddr"
+               ) -> Report:
     """Run the suite against node ``node`` on a real bus (no test port): on the wall clock, or,
     with ``lockstep``, in virtual time granted to a rig in another process (``python -m hil rig
     --lockstep``, :mod:`master.lockstep`)."""
+    prof = for_profile(profile, node)
     with node_buses(interface, channel, 1) as buses:
         if not lockstep:
             link = NodeLink(buses[0], WallClock(), node, resolution_s=WALL_STEP_S)
-            return asyncio.run(run_checks(link, None, Tolerance.for_wall_clock(), only, rot_offset))
+            return asyncio.run(run_checks(link, None, Tolerance.for_wall_clock(), only, rot_offset,
+                                          prof))
         granting = GrantingClock(buses[0])
 
         async def main() -> Report:
@@ -88,7 +95,7 @@ def run_on_bus(interface: str, channel: str | None, node: int, only: Sequence[st
             try:
                 link = NodeLink(granting.bus, granting, node, resolution_s=LOCKSTEP_STEP_S)
                 tol = Tolerance.for_granted_lockstep(LOCKSTEP_STEP_S)
-                return await run_checks(link, None, tol, only, rot_offset)
+                return await run_checks(link, None, tol, only, rot_offset, prof)
             finally:
                 granting.close()
 

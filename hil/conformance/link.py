@@ -67,6 +67,8 @@ class NodeLink:
         self.last_heartbeat_s = -1.0  #: when the master heartbeat was last sent [s]
         self._next_hb = 0.0
         self.rx: list[Rx] = []  #: every frame received, oldest first
+        #: COB-ID base of the RPDO that carries the controlword (``NodeProfile.control_cob``)
+        self.control_cob = int(FunctionCode.CONTROL)
         self.sdo = SdoClient(node, self._send_sdo, self.sleep, clock.now, poll_s=resolution_s)
 
     # -------------------------------------------------------------- ids of the node under test
@@ -95,7 +97,7 @@ class NodeLink:
         return self.send(m.Sync(counter))
 
     def control(self, controlword: int) -> float:
-        return self.send(m.Control(self.node, controlword))
+        return self.send_raw(self.control_cob + self.node, struct.pack("<H", controlword))
 
     def demand(self, voltage: int, counter: int) -> float:
         return self.send(m.Demand(self.node, voltage, counter))

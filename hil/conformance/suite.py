@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from hil.conformance.context import Ctx, EmulatedPort, Tolerance
 from hil.conformance.link import NodeLink
+from hil.conformance.profile import NodeProfile
 from hil.conformance.result import ANY_NODE, EMULATED, CheckResult, Report
 from protocol.cia402 import CW_DISABLE_VOLTAGE
 from protocol.errors import BusError, LinkLostError
@@ -31,14 +32,18 @@ class CheckDef:
     names: tuple[str, ...]  #: the results the check records, in order
     requires: str
     fn: CheckFn
+    #: the object indices the node's EDS must list for the check to run (``profile.NodeProfile``)
+    needs: frozenset[int] = frozenset()
 
 
 #: Every check, in the order they run.
 REGISTRY: list[CheckDef] = []
 
 
-def check(*names: str, requires: str = ANY_NODE) -> Callable[[CheckFn], CheckFn]:
-    """Register a check that records the results ``names``."""
+def check(*names: str, requires: str = ANY_NODE, needs: Sequence[int] = ()
+          ) -> Callable[[CheckFn], CheckFn]:
+    """Register a check that records the results ``names``; it runs only against a node whose EDS
+    lists every object of ``needs``."""
     if requires not in (ANY_NODE, EMULATED):
         raise ValueError(f"requires must be {ANY_NODE!r} or {EMULATED!r}, got {requires!r}")
 
@@ -46,7 +51,7 @@ def check(*names: str, requires: str = ANY_NODE) -> Callable[[CheckFn], CheckFn]
         taken = {n for c in REGISTRY for n in c.names}
         if taken & set(names):
             raise ValueError(f"check names registered twice: {sorted(taken & set(names))}")
-        REGISTRY.append(CheckDef(tuple(names), requires, fn))
+        REGISTRY.append(CheckDef(tuple(names), requires, fn, frozenset(needs)))
         return fn
     return register
 
@@ -70,14 +75,15 @@ def selected(only: Sequence[str] | None) -> list[CheckDef]:
 
 
 async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tolerance | None = None,
-                     only: Sequence[str] | None = None, rot_offset: int | None = None) -> Report:
+                     only: Sequence[str] | None = None, rot_offset: int | None = None,
+                     profile: NodeProfile | None = None) -> Report:
     """Run the checks against the node behind ``link``; the node is left disabled and
     PRE-OPERATIONAL. ``rot_offset``: the node's RotOffset if known (else it is commissioned once,
     when a check first needs it)."""
     checks = selected(only)
     if only and not checks:
         raise ValueError(f"--check: no check matches {', '.join(only)}; see --list")
-    ctx = Ctx(link, port, tol if tol is not None else Tolerance.for_wall_clock())
+    ctx = Ctx(link, port, tol if tol is not None else Tolerance.for_wall_clock(), profile)
     ctx.rot_offset = rot_offset
     t0 = link.now()
     lost = ""
@@ -87,6 +93,14 @@ async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tole
                                for n in cd.names)
             continue
         ctx.requires = cd.requires
+        missing = ctx.profile.missing(cd.needs)
+        if missing:
+            lacks = ", ".join(f"0x{i:04X}" for i in missing)
+            for n in cd.names:
+                ctx.results.append(CheckResult(n, True, None, "-", f"skipped: the EDS "
+                                               f"({ctx.profile.eds.name}) has no {lacks}", "",
+                                               cd.requires, skipped=True))
+            continue
         if cd.requires == EMULATED and port is None:
             for n in cd.names:
                 ctx.results.append(CheckResult(n, True, None, "-", "skipped: needs the emulated "

@@ -21,13 +21,6 @@ from protocol.errors import ProtocolError
 
 #: RDC counts per radian.
 COUNTS_PER_RAD: float = 65536 / (2 * math.pi)
-#: FDC on a drive whose demand acts one period late (cst: the target is taken at the next SYNC).
-#: At sample k the law computes the demand for [k+1, k+2] from an estimate of A(k+1): the
-#: position its last demand was computed to reach (Eq 5-2's A*, :meth:`FdcPd.predicted`) plus
-#: this fraction of the estimate's last error (A(k) measured less its estimate): an observer.
-#: Measured on the design robot, movement I: gain 0 (the model alone) 1.68 mm, 0.03 1.28 mm, 0.05
-#: 0.99 mm, 0.1 0.97 mm, 0.2 unstable (the resolver noise, through Eq 4-33's differences).
-AHEAD_GAIN: float = 0.05
 
 
 @dataclass
@@ -212,28 +205,11 @@ class Experiment:
         starts = A0.copy()
         deltas = [math.radians(d) - a for d, a in zip(mv.target_deg, A0)]
 
-        Ad_all, Wd_all = _desired(starts, deltas, mv.duration_s, dt, n + 3)
+        Ad_all, Wd_all = _desired(starts, deltas, mv.duration_s, dt, n + 2)
         axes = [mst.axes[nid] for nid in self.nodes]
-        #: a drive that takes its demand at the next SYNC (CiA 402 cst, ``Master.demand_delay``):
-        #: the law runs one sample ahead, on an estimate of A(k+1) (:data:`AHEAD_GAIN`)
-        ahead = isinstance(law, FdcPd) and any(mst.demand_delay(nid) for nid in self.nodes)
-        x_prev: np.ndarray | None = None
         for k in range(n + 1):
             counter, _ = await mst.sync()
             A = self._positions_rad()
-            if ahead:
-                times.append(k * dt)
-                actual.append(A)
-                assert isinstance(law, FdcPd)
-                guess = law.predicted()
-                X = A.copy() if guess is None or x_prev is None else \
-                    guess + AHEAD_GAIN * (A - x_prev)
-                x_prev = X
-                U = law.demand(X, Ad_all[k + 1], Ad_all[k + 2])
-                for nid, u in zip(self.nodes, U):
-                    mst.send(m.Demand(nid, int(max(-32768, min(32767, round(float(u))))), counter))
-                await mst.end_of_period()
-                continue
             told = [ax.missed_feedback == 0 for ax in axes]
             if isinstance(law, FdcPd) and not all(told):  # a FEEDBACK lost: the model's prediction
                 guess = law.predicted()

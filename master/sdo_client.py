@@ -1,4 +1,4 @@
-"""The master's CiA 301 SDO client: expedited and segmented upload and download, on asyncio.
+"""The master's CiA 301 SDO client: expedited, segmented and block upload and download, on asyncio.
 
 Why not python-canopen's ``SdoClient``: it waits for responses on a ``queue.Queue`` with a wall-clock
 timeout, from the thread of a python-can ``Notifier``. In lockstep the master's own sleep is what
@@ -18,6 +18,12 @@ Errors:
   length) -> the client sends an abort (0x05030000 for the toggle, 0x05040001 for a wrong command,
   0x08000000 for the rest) and raises :class:`protocol.errors.ProtocolError`.
 
+Block transfer (:meth:`SdoClient.block_upload`, :meth:`SdoClient.block_download`; CiA 301
+7.2.4.3.9 - 7.2.4.3.16): the CRC is always checked (0x05040004 on a mismatch). Upload: a segment
+out of sequence (one lost before it) is acknowledged at once with the last one received in order,
+and what still arrives of that sub-block is ignored until the server starts again at sequence
+number 1. Download: the segments the server's acknowledgement does not name are sent again.
+
 One transfer at a time per client (CiA 301 allows one per SDO channel): calls queue on a lock.
 """
 
@@ -32,15 +38,27 @@ from protocol.dictionary import DICTIONARY
 from protocol.errors import EncodeError, ProtocolError, SdoTimeoutError
 from protocol.od import DataType, Value
 from protocol.sdo import (
+    ABORT_BLOCK_SIZE,
     ABORT_COMMAND,
+    ABORT_CRC,
     ABORT_GENERAL,
     ABORT_LENGTH,
     ABORT_TIMEOUT,
+    ABORT_SEQUENCE,
     ABORT_TOGGLE,
+    BLOCK_ACK,
+    BLOCK_CRC_BIT,
+    BLOCK_END,
+    BLOCK_INITIATE,
+    BLOCK_LAST_BIT,
+    BLOCK_MAX_SEGMENTS,
+    BLOCK_SIZE_BIT,
     EXPEDITED_BIT,
     LAST_SEGMENT_BIT,
     MAX_SEGMENTED_BYTES,
     SCS_ABORT,
+    SCS_BLOCK_DOWNLOAD,
+    SCS_BLOCK_UPLOAD,
     SCS_DOWNLOAD_SEGMENT,
     SCS_INITIATE_DOWNLOAD,
     SCS_INITIATE_UPLOAD,
@@ -49,6 +67,16 @@ from protocol.sdo import (
     TOGGLE_BIT,
     SdoAbortedError,
     abort_frame,
+    block_crc,
+    block_download_end_request,
+    block_download_initiate_request,
+    block_end_unused,
+    block_segment,
+    block_sub_command,
+    block_upload_ack,
+    block_upload_end_request,
+    block_upload_initiate_request,
+    block_upload_start_request,
     download_segment_request,
     expedited_size,
     head,
@@ -104,6 +132,22 @@ class SdoClient:
         async with self._lock:
             await self._run(index, subindex, timeout_s,
                             self._download(index, subindex, bytes(data), timeout_s))
+
+    async def block_upload(self, index: int, subindex: int = 0, blksize: int = BLOCK_MAX_SEGMENTS,
+                           timeout_s: float = 0.1) -> bytes:
+        """Read an object's bytes by block upload, ``blksize`` (1..127) segments per sub-block."""
+        if not 1 <= blksize <= BLOCK_MAX_SEGMENTS:
+            raise ValueError(f"blksize must be 1..{BLOCK_MAX_SEGMENTS}, got {blksize}")
+        async with self._lock:
+            return await self._run(index, subindex, timeout_s,
+                                   self._block_upload(index, subindex, blksize, timeout_s))
+
+    async def block_download(self, index: int, subindex: int, data: bytes,
+                             timeout_s: float = 0.1) -> None:
+        """Write an object's bytes by block download, in the sub-blocks the server asks for."""
+        async with self._lock:
+            await self._run(index, subindex, timeout_s,
+                            self._block_download(index, subindex, bytes(data), timeout_s))
 
     # -------------------------------------------------------------- typed values
     async def read(self, index: int, subindex: int = 0, timeout_s: float = 0.1) -> Value:
@@ -179,6 +223,104 @@ class SdoClient:
             if last:
                 return
             toggle ^= 1
+
+    async def _block_upload(self, index: int, subindex: int, blksize: int, timeout_s: float) -> bytes:
+        resp = await self._exchange(block_upload_initiate_request(index, subindex, blksize),
+                                    index, subindex, timeout_s)
+        self._expect(resp, SCS_BLOCK_UPLOAD, index, subindex)
+        if block_sub_command(resp[0]) != BLOCK_INITIATE:
+            raise _Refused(ABORT_COMMAND, f"response 0x{resp[0]:02X} to a block upload initiate")
+        size: int | None = struct.unpack_from("<I", resp, 4)[0] if resp[0] & BLOCK_SIZE_BIT else None
+        value = bytearray()
+        self._responses.clear()
+        self._send(self.request_id, block_upload_start_request())
+        seq = 0  # last sequence number of this sub-block received in order
+        resync = False  # after a short acknowledgement: ignore the old sub-block's rest
+        while True:
+            resp = await self._next_response(index, subindex, timeout_s)
+            seqno = resp[0] & ~BLOCK_LAST_BIT & 0xFF
+            last = bool(resp[0] & BLOCK_LAST_BIT)
+            if resync and seqno != 1:
+                continue
+            if seqno != seq + 1:  # one went missing: the server repeats from the one after seq
+                self._send(self.request_id, block_upload_ack(seq, blksize))
+                seq, resync = 0, True
+                continue
+            resync = False
+            seq = seqno
+            value += resp[1:8]
+            if len(value) > (MAX_SEGMENTED_BYTES if size is None else size) + 6:
+                raise _Refused(ABORT_LENGTH, f"segments carry more than the {size} bytes announced")
+            if last or seq == blksize:
+                self._responses.clear()
+                self._send(self.request_id, block_upload_ack(seq, blksize))
+                seq = 0
+                if last:
+                    break
+        resp = await self._next_response(index, subindex, timeout_s)
+        if specifier(resp[0]) != SCS_BLOCK_UPLOAD or block_sub_command(resp[0]) != BLOCK_END:
+            raise _Refused(ABORT_COMMAND, f"response 0x{resp[0]:02X} to the last sub-block "
+                           "(a block upload end expected)")
+        unused = block_end_unused(resp[0])
+        del value[len(value) - unused:]
+        if size is not None and len(value) != size:
+            raise _Refused(ABORT_LENGTH, f"segments carry {len(value)} bytes, {size} announced")
+        (crc,) = struct.unpack_from("<H", resp, 1)
+        if crc != block_crc(bytes(value)):
+            raise _Refused(ABORT_CRC, f"CRC 0x{crc:04X} announced, 0x{block_crc(bytes(value)):04X} "
+                           "received")
+        self._send(self.request_id, block_upload_end_request())
+        return bytes(value)
+
+    async def _block_download(self, index: int, subindex: int, data: bytes, timeout_s: float) -> None:
+        resp = await self._exchange(block_download_initiate_request(index, subindex, len(data)),
+                                    index, subindex, timeout_s)
+        self._expect(resp, SCS_BLOCK_DOWNLOAD, index, subindex)
+        if block_sub_command(resp[0]) != BLOCK_INITIATE:
+            raise _Refused(ABORT_COMMAND, f"response 0x{resp[0]:02X} to a block download initiate")
+        crc = bool(resp[0] & BLOCK_CRC_BIT)
+        chunks = [data[k:k + 7] for k in range(0, len(data), 7)] or [b""]
+        pos = 0  # chunks the server has confirmed
+        blksize = resp[4]
+        while pos < len(chunks):
+            if not 1 <= blksize <= BLOCK_MAX_SEGMENTS:
+                raise _Refused(ABORT_BLOCK_SIZE, f"the server asks for sub-blocks of {blksize}")
+            block = chunks[pos:pos + blksize]
+            for seq, chunk in enumerate(block[:-1], start=1):
+                self._send(self.request_id, block_segment(seq, chunk, False))
+            last = pos + len(block) == len(chunks)
+            resp = await self._exchange(block_segment(len(block), block[-1], last), index,
+                                        subindex, timeout_s)
+            if specifier(resp[0]) != SCS_BLOCK_DOWNLOAD or block_sub_command(resp[0]) != BLOCK_ACK:
+                raise _Refused(ABORT_COMMAND, f"response 0x{resp[0]:02X} to a sub-block "
+                               "(a block acknowledgement expected)")
+            ackseq, blksize = resp[1], resp[2]
+            if ackseq > len(block):
+                raise _Refused(ABORT_SEQUENCE, f"acknowledges {ackseq} of {len(block)} segments")
+            pos += ackseq
+        unused = 7 - len(chunks[-1])
+        resp = await self._exchange(block_download_end_request(unused, block_crc(data) if crc else 0),
+                                    index, subindex, timeout_s)
+        if specifier(resp[0]) != SCS_BLOCK_DOWNLOAD or block_sub_command(resp[0]) != BLOCK_END:
+            raise _Refused(ABORT_COMMAND, f"response 0x{resp[0]:02X} to a block download end")
+
+    async def _next_response(self, index: int, subindex: int, timeout_s: float) -> bytes:
+        """The next frame received (a block's segment or end), within timeout_s."""
+        start = self._now()
+        while not self._responses:
+            if self._now() - start >= timeout_s:
+                self._send(self.request_id, abort_frame(index, subindex, ABORT_TIMEOUT))
+                raise SdoTimeoutError(
+                    f"axis {self.node_id}: no SDO block segment for 0x{index:04X}:{subindex:02X} "
+                    f"within {timeout_s * 1e3:g} ms; aborted with 0x{ABORT_TIMEOUT:08X}")
+            await self._sleep(self.poll_s)
+        resp = self._responses.popleft()
+        if len(resp) != 8:
+            raise _Refused(ABORT_GENERAL, f"a response of {len(resp)} bytes, not 8")
+        if resp[0] == 0x80:  # sequence number 0 is no segment: the server's abort
+            (code,) = struct.unpack_from("<I", resp, 4)
+            raise SdoAbortedError(self.node_id, index, subindex, code)
+        return resp
 
     async def _exchange(self, request: bytes, index: int, subindex: int, timeout_s: float) -> bytes:
         """Send one request and await its response; a server abort raises SdoAbortedError."""

@@ -85,6 +85,7 @@ class Ix:
     DEMAND_COUNTER = 0x2021
     MOVE_DURATION = 0x2030
     MOVE_START = 0x2031
+    USER_DATA = 0x2040
     ERROR_CODE = 0x603F
     CONTROLWORD = 0x6040
     STATUSWORD = 0x6041
@@ -253,6 +254,10 @@ def _objects_without_pdo() -> list[Object]:
         var(Ix.MOVE_START, "Move start counter", U8, RW, 0,
             "start the move at the SYNC with this counter (1..240); 0 = at once", maximum=240,
             pdo_mappable=True),
+        var(Ix.USER_DATA, "User data", STR, RW, "",
+            "free text a tool may keep on the node (commissioning notes), up to 1024 bytes "
+            "(protocol.sdo.MAX_SEGMENTED_BYTES); not used by the axis; read and written segmented "
+            "or by block transfer"),
         # -- CiA 402
         var(Ix.ERROR_CODE, "Error code", U16, RO, 0, "CiA 402 error code of the latched fault",
             pdo_mappable=True),

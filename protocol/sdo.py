@@ -3,8 +3,10 @@
 Every SDO frame has 8 data bytes: a command byte, the index (u16, little-endian), the sub-index
 (u8) and 4 bytes of data. The client (master) sends on 0x600 + node, the server (axis) answers on
 0x580 + node. Expedited transfers carry up to 4 bytes in the initiate frames; longer values go in
-7-byte segments with a toggle bit. Block transfer is not supported (answered with abort
-0x05040001, as CiA 301 allows).
+7-byte segments with a toggle bit. Block transfer (CiA 301 7.2.4.3.9 - 7.2.4.3.16) moves up to
+127 segments per sub-block, each numbered by a sequence number (1..127, bit 7 = last segment), each
+sub-block acknowledged with the last sequence number received in order (the sender repeats the
+rest), and checks the whole value with a CRC-16 (:func:`block_crc`).
 """
 
 from __future__ import annotations
@@ -27,12 +29,60 @@ SCS_DOWNLOAD_SEGMENT = 1
 SCS_INITIATE_UPLOAD = 2
 SCS_INITIATE_DOWNLOAD = 3
 SCS_ABORT = 4
+SCS_BLOCK_DOWNLOAD = 5
+SCS_BLOCK_UPLOAD = 6
 
 #: Bits of the command byte below the specifier.
 TOGGLE_BIT = 0x10  #: t, segment frames
 EXPEDITED_BIT = 0x02  #: e, initiate frames
 SIZE_BIT = 0x01  #: s, initiate frames: the size is indicated
 LAST_SEGMENT_BIT = 0x01  #: c, segment frames: no more segments follow
+
+#: Block transfer: the sub-command (bits 1..0 of a block frame's command byte; CiA 301 cs / ss).
+BLOCK_INITIATE = 0  #: initiate request and its response
+BLOCK_END = 1  #: end request and its response
+BLOCK_ACK = 2  #: sub-block acknowledgement (upload: the client's; download: the server's)
+BLOCK_START = 3  #: block upload: the client's "start sending"
+BLOCK_CRC_BIT = 0x04  #: cc / sc, initiate frames: this end checks the CRC
+BLOCK_SIZE_BIT = 0x02  #: s, block initiate frames: the size is indicated
+BLOCK_LAST_BIT = 0x80  #: c, block segment frames: no more segments follow
+#: Sequence numbers of a sub-block run 1..blksize; blksize is 1..127 (CiA 301 7.2.4.3.9).
+BLOCK_MAX_SEGMENTS = 127
+
+
+def block_crc(data: bytes, crc: int = 0) -> int:
+    """CRC-16 of a block transfer's data (CiA 301 7.2.4.3.16): CCITT polynomial x^16 + x^12 + x^5 + 1
+    (0x1021), initial value 0, no reflection, no final XOR (the "XMODEM" variant).
+
+    Over the value's data bytes only (not the padding of the last segment). Feeding the value in
+    pieces gives the same result as one call: ``block_crc(b, block_crc(a)) == block_crc(a + b)``.
+    """
+    for byte in data:
+        crc ^= byte << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1021) if crc & 0x8000 else crc << 1
+        crc &= 0xFFFF
+    return crc
+
+
+def block_segment(seqno: int, chunk: bytes, last: bool) -> bytes:
+    """One block segment (either direction): seqno 1..127, bit 7 = last; 7 data bytes, padded."""
+    return bytes([seqno | (BLOCK_LAST_BIT if last else 0)]) + chunk.ljust(7, b"\x00")
+
+
+def block_sub_command(command: int) -> int:
+    """cs / ss of a block frame: :data:`BLOCK_INITIATE` .. :data:`BLOCK_START`.
+
+    Two bits (1..0) where the specifier is 5 (the client's block upload frames, the server's block
+    download responses); one bit (0) where it is 6 (the client's block download frames, the
+    server's block upload responses), whose bit 1 is s (size indicated) in an initiate.
+    """
+    return command & (0x03 if command >> 5 == 5 else 0x01)
+
+
+def block_end_unused(command: int) -> int:
+    """n of a block end frame: bytes of the last segment that carry no data (0..7)."""
+    return (command >> 2) & 0x7
 
 
 def specifier(command: int) -> int:
@@ -53,6 +103,9 @@ def expedited_size(command: int) -> int:
 ABORT_TOGGLE = 0x0503_0000
 ABORT_TIMEOUT = 0x0504_0000
 ABORT_COMMAND = 0x0504_0001
+ABORT_BLOCK_SIZE = 0x0504_0002
+ABORT_SEQUENCE = 0x0504_0003
+ABORT_CRC = 0x0504_0004
 ABORT_OUT_OF_MEMORY = 0x0504_0005
 ABORT_WRITE_ONLY = 0x0601_0001
 ABORT_READ_ONLY = 0x0601_0002
@@ -72,6 +125,9 @@ ABORT_CODES: dict[int, str] = {
     ABORT_TOGGLE: "toggle bit not alternated",
     ABORT_TIMEOUT: "SDO protocol timed out",
     ABORT_COMMAND: "client/server command specifier not valid or unknown",
+    ABORT_BLOCK_SIZE: "invalid block size (block mode only)",
+    ABORT_SEQUENCE: "invalid sequence number (block mode only)",
+    ABORT_CRC: "CRC error (block mode only)",
     ABORT_OUT_OF_MEMORY: "out of memory",
     ABORT_WRITE_ONLY: "attempt to read a write only object",
     ABORT_READ_ONLY: "attempt to write a read only object",
@@ -158,6 +214,30 @@ def download_segment_response(toggle: int) -> bytes:
     return bytes([0x20 | (toggle << 4)]) + bytes(7)
 
 
+def block_upload_initiate_response(index: int, subindex: int, size: int) -> bytes:
+    """Block upload accepted: scs 6, sc (the server checks the CRC), s (size indicated)."""
+    return _frame(0xC0 | BLOCK_CRC_BIT | BLOCK_SIZE_BIT, index, subindex, struct.pack("<I", size))
+
+
+def block_upload_end_response(unused: int, crc: int) -> bytes:
+    """The server's end of a block upload: n unused bytes of the last segment, the CRC."""
+    return bytes([0xC0 | (unused << 2) | BLOCK_END]) + struct.pack("<H", crc) + bytes(5)
+
+
+def block_download_initiate_response(index: int, subindex: int, blksize: int) -> bytes:
+    """Block download accepted: scs 5, sc (the server checks the CRC), the block size it takes."""
+    return _frame(0xA0 | BLOCK_CRC_BIT, index, subindex, bytes([blksize]))
+
+
+def block_download_ack(ackseq: int, blksize: int) -> bytes:
+    """The server's sub-block acknowledgement: last in-order sequence number, next block size."""
+    return bytes([0xA0 | BLOCK_ACK, ackseq, blksize]) + bytes(5)
+
+
+def block_download_end_response() -> bytes:
+    return bytes([0xA0 | BLOCK_END]) + bytes(7)
+
+
 def abort_frame(index: int, subindex: int, code: int) -> bytes:
     return _frame(0x80, index, subindex, struct.pack("<I", code))
 
@@ -182,3 +262,31 @@ def initiate_download_request(index: int, subindex: int, value: bytes) -> bytes:
 def download_segment_request(toggle: int, chunk: bytes, last: bool) -> bytes:
     n = 7 - len(chunk)
     return bytes([(toggle << 4) | (n << 1) | int(last)]) + chunk.ljust(7, b"\x00")
+
+
+def block_upload_initiate_request(index: int, subindex: int, blksize: int, pst: int = 0) -> bytes:
+    """Block upload: ccs 5, cc (the client checks the CRC), block size, protocol switch threshold."""
+    return _frame(0xA0 | BLOCK_CRC_BIT, index, subindex, bytes([blksize, pst]))
+
+
+def block_upload_start_request() -> bytes:
+    return bytes([0xA0 | BLOCK_START]) + bytes(7)
+
+
+def block_upload_ack(ackseq: int, blksize: int) -> bytes:
+    """The client's sub-block acknowledgement: last in-order sequence number, next block size."""
+    return bytes([0xA0 | BLOCK_ACK, ackseq, blksize]) + bytes(5)
+
+
+def block_upload_end_request() -> bytes:
+    return bytes([0xA0 | BLOCK_END]) + bytes(7)
+
+
+def block_download_initiate_request(index: int, subindex: int, size: int) -> bytes:
+    """Block download: ccs 6, cc (the client checks the CRC), s (size indicated), the size."""
+    return _frame(0xC0 | BLOCK_CRC_BIT | BLOCK_SIZE_BIT, index, subindex, struct.pack("<I", size))
+
+
+def block_download_end_request(unused: int, crc: int) -> bytes:
+    """The client's end of a block download: n unused bytes of the last segment, the CRC."""
+    return bytes([0xC0 | (unused << 2) | BLOCK_END]) + struct.pack("<H", crc) + bytes(5)

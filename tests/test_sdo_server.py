@@ -253,12 +253,12 @@ def test_hook_refusals(dut: SdoServer, tx: Recorder, store: ObjectStore) -> None
     ])
 
 
-def test_command_specifier_and_block_transfer(dut: SdoServer, tx: Recorder) -> None:
-    """Block upload (ccs 5), block download (ccs 6) and ccs 7 are refused with 0x05040001."""
-    run(dut, tx, [
-        ("A4 08 10 00 7F 00 00 00", "80 08 10 00 01 00 04 05"),  # block upload initiate, blksize 127
-        ("C6 08 10 00 2B 00 00 00", "80 08 10 00 01 00 04 05"),  # block download initiate, size 43
-        ("E0 00 10 00 00 00 00 00", "80 00 10 00 01 00 04 05"),  # ccs 7: not defined
+def test_command_specifier_7() -> None:
+    """ccs 7, which CiA 301 does not define, is refused with 0x05040001 (block transfer, ccs 5
+    and 6, is tests/test_sdo_block.py's)."""
+    tx = Recorder()
+    run(SdoServer(1, ObjectStore(1), tx, timeout_ticks=TIMEOUT_TICKS), tx, [
+        ("E0 00 10 00 00 00 00 00", "80 00 10 00 01 00 04 05"),
     ])
 
 
@@ -372,8 +372,13 @@ class Pump:
                 msg = self.bus.recv(timeout=0.01)
                 if msg is None or msg.arbitration_id != 0x601:
                     continue
-                tick += 1
+                tick += 16
                 self.server.on_request(bytes(msg.data), tick)
+                self.server.poll(tick)
+                while self.server.busy and self.server._block is not None \
+                        and self.server._block.phase == "sending":  # a block upload's segments
+                    tick += 16
+                    self.server.poll(tick)
                 for can_id, data in self.out:
                     self.bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
                 self.out.clear()
@@ -446,8 +451,8 @@ def test_canopen_decodes_our_types(ref: Reference) -> None:
 def test_canopen_downloads_and_reads_back(ref: Reference) -> None:
     """Every writable entry: a value inside its range, downloaded and read back."""
     for e in DICTIONARY.entries():
-        if not e.access.writable:
-            continue
+        if not e.access.writable or e.data_type is DataType.VISIBLE_STRING:
+            continue  # strings: test_canopen_segmented_download
         if e.allowed is not None:
             value: int | float = e.allowed[-1]
         elif e.data_type is DataType.REAL32:
@@ -496,9 +501,8 @@ def test_canopen_sees_our_aborts(ref: Reference, index: int, subindex: int, data
     assert not ref.server.busy
 
 
-def test_canopen_block_upload_is_refused(ref: Reference) -> None:
-    """python-canopen's block upload gets 0x05040001 (block transfer is not supported)."""
-    with pytest.raises(canopen.SdoAbortedError) as info:
-        with ref.node.sdo[Ix.DEVICE_NAME].open("rb", block_transfer=True) as fp:
-            fp.read()
-    assert info.value.code == 0x05040001
+def test_canopen_block_upload_over_a_bus(ref: Reference) -> None:
+    """python-canopen's block upload of 0x1008 over a virtual bus (its notifier thread, its queue)
+    gives the name; tests/test_sdo_block.py covers block transfer in depth."""
+    with ref.node.sdo[Ix.DEVICE_NAME].open("rb", block_transfer=True) as fp:
+        assert fp.read() == DEVICE_NAME.encode("ascii")

@@ -24,9 +24,10 @@ Supported: expedited, segmented and block upload and download (CiA 301 7.2.4.3).
 
 Rules where CiA 301 leaves a choice:
 
-* A new initiate (upload, download, block or unknown command) while a transfer is in
-  progress *replaces* it (during a block download's sub-block every frame is a segment): the old transfer is dropped without an abort frame (its client has given
-  up on it, and one abort plus one response on the same channel would confuse the new client).
+* A new initiate (upload, download, block or unknown command) while a transfer is in progress
+  *replaces* it (during a block download's sub-block every frame is a segment): the old transfer
+  is dropped without an abort frame (its client has given up on it, and one abort plus one
+  response on the same channel would confuse the new client).
 * An expedited download without size indicated (e=1, s=0) carries the object's size (at most 4).
 * A segmented download whose segments add up to more or fewer bytes than its initiate indicated is
   aborted with 0x06070010; whether the value's length fits the object is the store's abort

@@ -18,6 +18,7 @@ from canopen.objectdictionary import ODArray, ODRecord, ODVariable
 
 import hil
 from hil.buses import fresh_virtual_channel
+from protocol.dictionary import DEVICE_NAME
 
 EDS = str(Path(__file__).resolve().parents[1] / "protocol" / "icddr_axis.eds")
 TIMEOUT_S = 5.0
@@ -169,3 +170,22 @@ def test_base_node_402(network_and_rig: tuple[canopen.Network, hil.Served, str])
     served.call(set_input(False))
     node.state = "SWITCH ON DISABLED"  # CiA 402 T15: fault reset (controlword bit 7)
     assert node.state == "SWITCH ON DISABLED"
+
+
+def test_block_transfer_against_the_served_node(
+        network_and_rig: tuple[canopen.Network, hil.Served, str]) -> None:
+    """python-canopen's block upload of 0x1008 and block download + upload of 1 KiB into 0x2040,
+    against the whole firmware served on the wall clock (its mailboxes, its paced segments)."""
+    network, served, _ = network_and_rig
+    node = network.add_node(1, EDS)
+    node.sdo.RESPONSE_TIMEOUT = TIMEOUT_S
+    with node.sdo.open(0x1008, 0, "rb", block_transfer=True) as fp:
+        assert fp.read() == DEVICE_NAME.encode("ascii")
+    value = bytes((k * 7 + 3) % 26 + 0x61 for k in range(1024))
+    with node.sdo.open(0x2040, 0, "wb", size=len(value), block_transfer=True) as fp:
+        fp.write(value)
+    with node.sdo.open(0x2040, 0, "rb", block_transfer=True) as fp:
+        assert fp.read() == value
+    assert node.sdo.upload(0x2040, 0) == value  # segmented agrees
+    stats = served.call(lambda rig: rig.firmwares[0].sdo.stats)
+    assert stats.block_downloads == 1 and stats.block_uploads >= 1

@@ -92,6 +92,17 @@ KINDS: dict[str, dict[str, Any]] = {
     "axis_reset": {},
 }
 SENDER_KINDS = ("drop", "delay", "duplicate", "reorder", "truncate")
+#: parameter -> (lowest, highest) value it accepts, inclusive (scenario files and live injection)
+PARAM_RANGES: dict[str, tuple[float, float]] = {
+    "probability": (0.0, 1.0), "count": (0, 1_000_000), "delay_us": (0.0, 1e6),
+    "jitter_us": (0.0, 1e6), "length": (0, 7), "rate_hz": (0.0, 1e5), "dlc": (0, 8),
+    "ppm": (1.0, 1e5), "duration_ms": (0.0, 1e5), "amplitude_counts": (0, 32768),
+    "offset_counts": (-32768, 32767), "fraction": (0.0, 1.0),
+}
+#: kinds that act on the rig itself (the axes' timing, sensors, supply, resets), not on a
+#: simulated bus: the ones a live rig on a real or virtual CAN bus takes (``hil.live_faults``)
+RIG_KINDS = ("stall", "axis_reset", "resolver_stuck", "resolver_noise", "resolver_offset",
+             "supply_sag", "clock_drift")
 
 
 class Injector:
@@ -114,10 +125,10 @@ class Injector:
             bus.sender_filter = self._filter
         bus.observers.append(self._on_event)
 
-    def window(self, f: Fault) -> tuple[int, int]:
-        """The fault's window [ticks]."""
-        return (self._t0 + int(round(f.from_s * TICK_HZ)),
-                self._t0 + int(round(min(f.until_s, 1e6) * TICK_HZ)))
+    def window(self, f: Fault, t0: int | None = None) -> tuple[int, int]:
+        """The fault's window [ticks], from ``t0`` (default: the scenario's movement start)."""
+        base = self._t0 if t0 is None else t0
+        return (base + int(round(f.from_s * TICK_HZ)), base + int(round(min(f.until_s, 1e6) * TICK_HZ)))
 
     def _onset(self, tick: int, kind: str) -> None:
         c = self.counters
@@ -137,6 +148,17 @@ class Injector:
             action = _ACTIONS.get(f.kind)
             if action is not None:
                 self.bus.at(start, _Bound(action, self, f, start, end))
+
+    def arm_one(self, f: Fault, t0: int) -> tuple[int, int]:
+        """Arm one more fault of :data:`RIG_KINDS`, its window counted from tick ``t0`` (live
+        injection: ``t0`` is the tick it arrives at); returns the window [ticks]."""
+        if f.kind not in RIG_KINDS:
+            raise ValueError(f"kind {f.kind!r} is not one of the rig's own: {', '.join(RIG_KINDS)}")
+        self._armed = True
+        self.faults.append(f)
+        start, end = self.window(f, t0)
+        self.bus.at(start, _Bound(_ACTIONS[f.kind], self, f, start, end))
+        return start, end
 
     # ---------------------------------------------------------------- sender side
     def _filter(self, node: NodeName, tick: int, can_id: int, data: bytes) -> list[tuple[int, int, bytes]]:

@@ -25,6 +25,7 @@ from __future__ import annotations
 import select
 import time
 from collections.abc import Callable
+from typing import Protocol
 
 import can
 
@@ -42,9 +43,37 @@ DEFAULT_MAX_LAG_S: float = 0.02
 ANSWER_DEADLINE_S: float = FEEDBACK_WINDOW_US * 1e-6
 #: Lockstep: the rig gives up when no time grant arrives for this long [s of wall time].
 DEFAULT_IDLE_TIMEOUT_S: float = 120.0
+#: The control interface of ``hil rig --control`` (``hil.live_faults``): loopback only by default.
+DEFAULT_CONTROL_HOST: str = "127.0.0.1"
+#: Its default TCP port.
+DEFAULT_CONTROL_PORT: int = 29190
 
 _SYNC_ID = 0x080
 _FEEDBACK_BASE = 0x180
+
+
+class LiveHook(Protocol):
+    """Work the rig's loop does at tick boundaries (``hil.live_faults.LiveFaults``)."""
+
+    def service(self) -> None: ...
+
+    def next_due(self) -> int | None: ...
+
+
+def advance_with(rig: Rig, live: LiveHook | None, target: int) -> None:
+    """``rig.advance_to(target)``, stopping at each tick a live hook has work for (and at the
+    start and end) to let it act there: faults applied only at tick boundaries."""
+    if live is None:
+        rig.advance_to(target)
+        return
+    while True:
+        live.service()
+        due = live.next_due()
+        step = target if due is None or due <= rig.now or due > target else due
+        rig.advance_to(step)
+        if step >= target:
+            break
+    live.service()
 
 
 class LatencyTap:
@@ -89,7 +118,7 @@ class RealTimeServer:
     """Runs a rig paced to ``time_scale`` x the wall clock, reacting to frames as they arrive."""
 
     def __init__(self, rig: Rig, stats: RtStats | None = None, time_scale: float = 1.0,
-                 max_lag_s: float = DEFAULT_MAX_LAG_S) -> None:
+                 max_lag_s: float = DEFAULT_MAX_LAG_S, live: LiveHook | None = None) -> None:
         if not time_scale > 0:
             raise ValueError(f"time_scale must be > 0, got {time_scale}")
         self.rig = rig
@@ -97,6 +126,7 @@ class RealTimeServer:
         self.time_scale = time_scale
         self.max_lag_ticks = int(round(max_lag_s * TICK_HZ))
         self.wakeups = 0  #: loop iterations
+        self.live = live  #: faults injected from outside, applied between advances
 
     def run(self, duration_s: float | None = None, stop: Callable[[], bool] | None = None) -> RtStats:
         """Serve until ``duration_s`` of protocol time have passed (None: until ``stop()`` or
@@ -133,7 +163,9 @@ class RealTimeServer:
                     f"behind the wall clock at time scale {self.time_scale:g}, more than "
                     f"{self.max_lag_ticks * TICK_S * 1000:.1f} ms; use a smaller --time-scale")
             if wall > rig.now:
-                rig.advance_to(wall)
+                advance_with(rig, self.live, wall)
+            elif self.live is not None:
+                self.live.service()
             if rig.drain() or rig._pending:
                 hot_until = rig.now + rig.latency_ticks + SLICES_PER_CYCLE + 2
             self.wakeups += 1
@@ -157,7 +189,7 @@ class RealTimeServer:
 
 
 def serve_lockstep(rig: Rig, idle_timeout_s: float = DEFAULT_IDLE_TIMEOUT_S,
-                   end_tick: int | None = None) -> int:
+                   end_tick: int | None = None, live: LiveHook | None = None) -> int:
     """Serve time grants until the master ends the session (or ``end_tick`` is reached);
     returns the number of grants served. Raises :class:`~protocol.errors.LinkLostError` after
     ``idle_timeout_s`` of wall time without a grant."""
@@ -180,7 +212,7 @@ def serve_lockstep(rig: Rig, idle_timeout_s: float = DEFAULT_IDLE_TIMEOUT_S,
             served += 1
             last_seq = g.seq
             if g.target > rig.now and (g.target - rig.now) < tg.TICK_MODULO // 2:
-                rig.advance_to(g.target)
+                advance_with(rig, live, g.target)
         for i, bus in enumerate(buses):
             can_id, data = tg.Reached(rig.now, g.seq, i, n).encode()
             bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))

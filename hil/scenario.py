@@ -50,7 +50,7 @@ from hil.canbus import ErrorState, Transmission
 from hil.canbus.records import BusEvent
 from hil.clock import LockstepClock
 from hil.embedded_bus import MASTER, EmbeddedBus
-from hil.faults import BABBLER, KINDS, Fault, Injector
+from hil.faults import BABBLER, KINDS, PARAM_RANGES, Fault, Injector
 from hil.physical import RigParams
 from hil.rig import Rig
 from master.experiment import Experiment, ExperimentConfig, MovementResult
@@ -154,25 +154,8 @@ def parse(doc: dict[str, Any], where: str = "<scenario>") -> Scenario:
     mv_names = [m.name for m in MOVEMENTS]
     mv = run.get("movement", "I")
     _need(mv in mv_names, where, f"[run] movement {mv!r}; accepted: {', '.join(mv_names)}")
-    faults = []
-    for i, f in enumerate(doc.get("fault", [])):
-        fw = f"{where}: [[fault]] {i + 1}"
-        kind = f.get("kind")
-        _need(kind in KINDS, fw, f"kind {kind!r}; accepted: {', '.join(KINDS)}")
-        params = dict(KINDS[kind])
-        common = {"kind", "from_s", "until_s", "nodes", "ids"}
-        bad = set(f) - common - set(params)
-        _need(not bad, fw, f"unknown key(s) {sorted(bad)} for {kind}; accepted: "
-              f"{sorted(common | set(params))}")
-        for k in params:
-            if k in f:
-                ok = isinstance(f[k], int | float) and not isinstance(f[k], bool)
-                _need(ok, fw, f"{k} must be a number")
-                params[k] = f[k]
-        nodes = tuple(f.get("nodes", ()))
-        _need(all(n in (MASTER, 1, 2) for n in nodes), fw, "nodes: accepted \"master\", 1, 2")
-        faults.append(Fault(kind, float(f.get("from_s", 0.0)), float(f.get("until_s", 1e9)), nodes,
-                            tuple(int(x) for x in f.get("ids", ())), params))
+    faults = [parse_fault(f, f"{where}: [[fault]] {i + 1}")
+              for i, f in enumerate(doc.get("fault", []))]
     expect = []
     for k, v in doc.get("expect", {}).items():
         base = next((k[:-len(s)] for s in _SUFFIXES if k.endswith(s) and k[:-len(s)] in FIGURES), k)
@@ -181,6 +164,39 @@ def parse(doc: dict[str, Any], where: str = "<scenario>") -> Scenario:
     return Scenario(doc["name"], doc.get("summary", ""), where, int(doc.get("seed", 0)), job, mv,
                     float(run.get("after_s", 1.0)), int(run.get("noise_bits", 3)),
                     int(run.get("max_missed_feedback", 1)), tuple(faults), tuple(expect))
+
+
+def parse_fault(f: Any, where: str) -> Fault:
+    """One ``[[fault]]`` table (or a live injection's request, ``hil.live_faults``): its kind, its
+    parameters (numbers within :data:`hil.faults.PARAM_RANGES`), window and targets; a
+    :class:`ScenarioError` naming ``where`` and the key otherwise."""
+    _need(isinstance(f, dict), where, "a fault is a table of keys")
+    kind = f.get("kind")
+    _need(kind in KINDS, where, f"kind {kind!r}; accepted: {', '.join(KINDS)}")
+    params = dict(KINDS[kind])
+    common = {"kind", "from_s", "until_s", "nodes", "ids"}
+    bad = set(f) - common - set(params)
+    _need(not bad, where, f"unknown key(s) {sorted(bad)} for {kind}; accepted: "
+          f"{sorted(common | set(params))}")
+    for k in params:
+        if k in f:
+            ok = isinstance(f[k], int | float) and not isinstance(f[k], bool)
+            _need(ok, where, f"{k} must be a number")
+            lo, hi = PARAM_RANGES[k]
+            _need(ok and lo <= f[k] <= hi, where, f"{k} {f[k]!r} out of range; accepted: {lo:g} .. {hi:g}")
+            params[k] = f[k]
+    for k in ("from_s", "until_s"):
+        if k in f:
+            ok = isinstance(f[k], int | float) and not isinstance(f[k], bool) and f[k] >= 0
+            _need(ok, where, f"{k} must be a number of seconds >= 0")
+    nodes = f.get("nodes", ())
+    _need(isinstance(nodes, list | tuple) and all(n in (MASTER, 1, 2) for n in nodes), where,
+          "nodes: accepted \"master\", 1, 2")
+    ids = f.get("ids", ())
+    _need(isinstance(ids, list | tuple) and all(isinstance(x, int) and 0 <= x <= 0x7FF for x in ids),
+          where, "ids: CAN identifiers 0 .. 0x7FF")
+    return Fault(kind, float(f.get("from_s", 0.0)), float(f.get("until_s", 1e9)), tuple(nodes),
+                 tuple(int(x) for x in ids), params)
 
 
 # ------------------------------------------------------------------ running

@@ -71,6 +71,9 @@ def test_cli_lists_and_runs(capsys: pytest.CaptureFixture[str]) -> None:
     ({"name": "x", "fault": [{"kind": "nope"}]}, "kind 'nope'; accepted: drop"),
     ({"name": "x", "expect": {"speed_max": 1}}, "'speed_max' names no figure"),
     ({"name": "x", "run": {"job": "dance"}}, "job 'dance'; accepted: fdc, ij"),
+    ({"name": "x", "fault": [{"kind": "drop", "probability": 1.5}]},
+     r"\[\[fault\]\] 1: probability 1.5 out of range; accepted: 0 .. 1"),
+    ({"name": "x", "fault": [{"kind": "stall", "from_s": -1}]}, "from_s must be a number of seconds"),
 ])
 def test_bad_scenarios_are_one_line_errors(doc: dict, needle: str) -> None:
     with pytest.raises(scenario.ScenarioError, match=needle):

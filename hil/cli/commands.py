@@ -14,6 +14,9 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scenarios": ("scenarios_cmd", "list the fault scenarios (run one: run --scenario PATH)"),
     "bench": ("bench_cmd", "real-time factors (full and reduced fidelity) and per-part costs"),
     "campaign": ("campaign_cmd", "run a grid of seeded runs on every core or a Dask cluster"),
+    "inject": ("inject_cmd", "inject a fault into a running `rig --control` (scenario fault kinds)"),
+    "clear": ("clear_cmd", "end every fault injected into a running `rig --control`"),
+    "state": ("state_cmd", "show a running `rig --control`'s injected faults and their times"),
 }
 
 

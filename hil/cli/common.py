@@ -61,3 +61,14 @@ def add_debug(p: argparse.ArgumentParser) -> None:
     """``--debug`` after the subcommand too (argparse.SUPPRESS keeps the top-level value)."""
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show tracebacks (default off)")
+
+
+def add_control_client_args(p: argparse.ArgumentParser) -> None:
+    """Where a live rig's control interface is (``hil rig --control``)."""
+    from hil.rig_server import DEFAULT_CONTROL_HOST, DEFAULT_CONTROL_PORT
+
+    p.add_argument("--host", default=DEFAULT_CONTROL_HOST, metavar="ADDR",
+                   help=f"the rig's control address (default {DEFAULT_CONTROL_HOST})")
+    p.add_argument("--port", type=bounded_int(1, 65535), default=DEFAULT_CONTROL_PORT,
+                   help=f"the rig's control port, as `hil rig --control PORT` printed, in "
+                   f"[1, 65535] (default {DEFAULT_CONTROL_PORT})")

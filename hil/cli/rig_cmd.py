@@ -12,10 +12,12 @@ from typing import Any
 from hil.buses import can_log, node_buses
 from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
-from hil.cli.validate import bounded_float, output_file
+from hil.cli.validate import bounded_float, bounded_int, output_file
 from hil.physical import RigParams
 from hil.rig import Rig
 from hil.rig_server import (
+    DEFAULT_CONTROL_HOST,
+    DEFAULT_CONTROL_PORT,
     DEFAULT_IDLE_TIMEOUT_S,
     DEFAULT_MAX_LAG_S,
     LatencyTap,
@@ -23,6 +25,7 @@ from hil.rig_server import (
     serve_lockstep,
 )
 from master.rtstats import RtStats
+from protocol.errors import IcddrError
 from protocol.timing import FEEDBACK_WINDOW_US, TICK_HZ
 
 #: ``--duration`` upper bound [s] (11.6 days of protocol time).
@@ -64,7 +67,16 @@ def register(sub: Any) -> None:
                    help="write the CAN traffic stamped with virtual time (.log candump, .asc, .blf; "
                    "default none)")
     p.add_argument("--json", dest="json_path", type=output_file, default=None, metavar="FILE",
-                   help="real time: write the rig's measurements as JSON to FILE (default none)")
+                   help="write the rig's measurements (real time) and the faults injected through "
+                   "--control, each with its virtual time, as JSON to FILE (default none)")
+    p.add_argument("--control", type=bounded_int(0, 65535), nargs="?", const=DEFAULT_CONTROL_PORT,
+                   default=None, metavar="PORT",
+                   help="open the control interface on this TCP port for `hil inject`, `hil clear` "
+                   f"and `hil state`, in [0, 65535] (0: any free port; without PORT "
+                   f"{DEFAULT_CONTROL_PORT}; default off)")
+    p.add_argument("--control-host", default=DEFAULT_CONTROL_HOST, metavar="ADDR",
+                   help=f"address the control interface binds to (default {DEFAULT_CONTROL_HOST}, "
+                   "loopback only: anything else lets other machines inject faults)")
     add_debug(p)
     p.set_defaults(func=run, parser=p)
 
@@ -83,26 +95,62 @@ def run(args: argparse.Namespace) -> int:
                       log=LatencyTap(forward, stats, (1, 2), args.time_scale,
                                      args.feedback_window / 1000.0))
         mode = "lockstep" if args.lockstep else f"real time x{args.time_scale:g}"
+        live, control = _open_control(args, rig)
         print(f"rig: axes {rig.node_ids} on {args.interface}:{args.channel}, {mode}; Ctrl-C stops",
               file=sys.stderr, flush=True)
-        if args.lockstep:
-            end = None if args.duration is None else int(round(args.duration * TICK_HZ))
-            grants = serve_lockstep(rig, args.idle_timeout, end)
-            print(f"rig: {grants} time grants served, {rig.time_s:.3f} s of virtual time",
-                  file=sys.stderr)
-            return 0
-        server = RealTimeServer(rig, stats, args.time_scale, args.max_lag / 1000.0)
-        stop = threading.Event()
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGTERM, lambda *_: stop.set())  # `kill` ends it as Ctrl-C does
         try:
-            server.run(args.duration, stop.is_set)
-        except KeyboardInterrupt:
-            pass
+            if args.lockstep:
+                end = None if args.duration is None else int(round(args.duration * TICK_HZ))
+                grants = serve_lockstep(rig, args.idle_timeout, end, live)
+                print(f"rig: {grants} time grants served, {rig.time_s:.3f} s of virtual time",
+                      file=sys.stderr)
+                if args.json_path:
+                    _write_json(args.json_path, {"virtual_time_s": rig.time_s,
+                                                 "time_grants": grants}, live)
+                return 0
+            server = RealTimeServer(rig, stats, args.time_scale, args.max_lag / 1000.0, live)
+            stop = threading.Event()
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGTERM, lambda *_: stop.set())  # `kill` ends it as Ctrl-C does
+            try:
+                server.run(args.duration, stop.is_set)
+            except KeyboardInterrupt:
+                pass
+            finally:
+                print(stats.describe("rig"), file=sys.stderr, flush=True)
+                if args.json_path:
+                    _write_json(args.json_path, {"time_scale": args.time_scale,
+                                                 "virtual_time_s": rig.time_s,
+                                                 **stats.summary("rt_")}, live)
         finally:
-            print(stats.describe("rig"), file=sys.stderr, flush=True)
-            if args.json_path:
-                with open(args.json_path, "w") as f:
-                    json.dump({"time_scale": args.time_scale, "virtual_time_s": rig.time_s,
-                               **stats.summary("rt_")}, f, indent=2)
+            if control is not None:
+                control.stop()
     return 0
+
+
+def _open_control(args: argparse.Namespace, rig: Rig) -> tuple[Any, Any]:
+    """With --control: the live faults of the rig and its control interface, serving."""
+    if args.control is None:
+        return None, None
+    from hil.live_faults import ControlServer, LiveFaults
+
+    live = LiveFaults(rig, seed=args.seed)
+    live.listeners.append(lambda ev: print(ev.describe(), file=sys.stderr, flush=True))
+    try:
+        control = ControlServer(live, args.control_host, args.control).start()
+    except OSError as exc:
+        raise IcddrError(f"--control: cannot listen on {args.control_host}:{args.control}: "
+                         f"{exc.strerror or exc}") from None
+    host, port = control.address
+    print(f"rig: control interface on {host}:{port} (hil inject / clear / state --port {port})",
+          file=sys.stderr, flush=True)
+    return live, control
+
+
+def _write_json(path: str, doc: dict[str, Any], live: Any) -> None:
+    if live is not None:
+        from dataclasses import asdict
+
+        doc["injections"] = [asdict(e) for e in live.events]
+    with open(path, "w") as f:
+        json.dump(doc, f, indent=2)

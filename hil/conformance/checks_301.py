@@ -309,7 +309,7 @@ def _download(index: int, subindex: int, value: bytes) -> bytes:
     return sdo.initiate_download_request(index, subindex, value)
 
 
-@check("sdo.abort.toggle", "sdo.abort.command", "sdo.abort.block_transfer", "sdo.abort.no_transfer",
+@check("sdo.abort.toggle", "sdo.abort.command", "sdo.abort.block_size", "sdo.abort.no_transfer",
        "sdo.abort.write_only", "sdo.abort.read_only", "sdo.abort.no_object", "sdo.abort.length_high",
        "sdo.abort.length_low", "sdo.abort.no_subindex", "sdo.abort.value", "sdo.abort.range_high",
        "sdo.abort.range_low", "sdo.abort.device_state")
@@ -322,9 +322,9 @@ async def sdo_aborts(ctx: Ctx) -> None:
                   sdo.ABORT_TOGGLE, "segmented upload of 0x1008, first segment with toggle 1")
     _record_abort(ctx, "sdo.abort.command", await _abort_of(ctx, struct.pack("<BHB4x", 0xE0, 0x1000, 0)),
                   sdo.ABORT_COMMAND, "command specifier 7")
-    _record_abort(ctx, "sdo.abort.block_transfer",
+    _record_abort(ctx, "sdo.abort.block_size",
                   await _abort_of(ctx, struct.pack("<BHB4x", 0xA0, Ix.DEVICE_NAME, 0)),
-                  sdo.ABORT_COMMAND, "block upload initiate (ccs 5)")
+                  sdo.ABORT_BLOCK_SIZE, "block upload initiate (ccs 5) with block size 0")
     _record_abort(ctx, "sdo.abort.no_transfer", await _abort_of(ctx, sdo.upload_segment_request(0)),
                   sdo.ABORT_COMMAND, "an upload segment with no transfer in progress")
     wo = _write_only()

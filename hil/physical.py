@@ -17,6 +17,7 @@ inductance are not part of Θ.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 
@@ -239,3 +240,7 @@ def true_theta(p: RigParams) -> tuple[float, float, float, float, float]:
     It is what an identifier should find from noise-free data of a static-motor robot. Coulomb
     friction, inductance and the hard stops are outside Eq 2-65 and so outside Θ."""
     return lumped_theta(p)
+
+
+#: The robots by name (``hil run --robot``, the pytest plugin's ``--icddr-robot``).
+ROBOTS: dict[str, Callable[[], RigParams]] = {"as-built": RigParams.as_built, "design": RigParams.design}

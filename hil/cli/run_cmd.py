@@ -21,7 +21,7 @@ from typing import Any
 from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
 from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file
-from hil.physical import RigParams
+from hil.physical import ROBOTS, RigParams
 from hil.report.status import StatusLine
 from hil.rig import Rig
 from hil.session import SessionConfig, run_session
@@ -32,7 +32,6 @@ from master.trajectories import MOVEMENTS
 from protocol.timing import FEEDBACK_WINDOW_US
 
 FDC_CHOICES = ("pd", "vd")
-ROBOTS = {"as-built": RigParams.as_built, "design": RigParams.design}
 JOBS = ("chapter5", "movements")
 #: ``--rate`` range [Hz]. 0x1006 takes 1000..1000000 us (1 Hz..1 kHz), but the cycle must hold the
 #: feedback window (1 ms) plus the axis's application of the DEMAND (up to 1.8 ms after SYNC), so

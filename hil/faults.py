@@ -95,9 +95,9 @@ SENDER_KINDS = ("drop", "delay", "duplicate", "reorder", "truncate")
 #: parameter -> (lowest, highest) value it accepts, inclusive (scenario files and live injection)
 PARAM_RANGES: dict[str, tuple[float, float]] = {
     "probability": (0.0, 1.0), "count": (0, 1_000_000), "delay_us": (0.0, 1e6),
-    "jitter_us": (0.0, 1e6), "length": (0, 7), "rate_hz": (0.0, 1e5), "dlc": (0, 8),
-    "ppm": (1.0, 1e5), "duration_ms": (0.0, 1e5), "amplitude_counts": (0, 32768),
-    "offset_counts": (-32768, 32767), "fraction": (0.0, 1.0),
+    "jitter_us": (0.0, 1e6), "length": (0, 8), "rate_hz": (0.0, 1e5), "dlc": (0, 8),
+    "ppm": (-1e5, 1e5), "duration_ms": (0.0, 1e4), "amplitude_counts": (0, 65535),
+    "offset_counts": (-65535, 65535), "fraction": (0.0, 1.0),
 }
 #: kinds that act on the rig itself (the axes' timing, sensors, supply, resets), not on a
 #: simulated bus: the ones a live rig on a real or virtual CAN bus takes (``hil.live_faults``)

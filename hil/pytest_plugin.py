@@ -54,6 +54,9 @@ DEFAULT_PROFILE = "icddr"
 DEFAULT_ROBOT = "design"
 #: How long ``icddr_served`` waits for the rig to be in step with the wall clock [s of wall time].
 STARTUP_TIMEOUT_S = 60.0
+#: ``icddr_served`` yields once the served rig has run this far: past the axes' boot-up and the
+#: first, slow steps [s of virtual time]
+READY_S = 0.1
 
 
 def profiles() -> tuple[str, ...]:
@@ -165,12 +168,12 @@ def icddr_served(icddr_options: IcddrOptions) -> Iterator[IcddrServed]:
     start = time.monotonic()
     with hil.serve("virtual", channel, seed=o.seed, params=o.params(),
                    **_profile_kw(o.profile)) as served:
-        # The rig's first steps are slow (compilation, caches) and it then catches up with the
-        # wall clock at full speed: the test starts once it is in step (within 50 ms).
-        while served.time_s < time.monotonic() - start - 0.05:
+        # The rig's first steps can be slow (compilation, caches): the test starts once the rig
+        # has run past them, in step with the wall clock (hil.serve lets its clock slip when late).
+        while served.time_s < READY_S:
             if time.monotonic() - start > STARTUP_TIMEOUT_S or served.error is not None:
-                raise RuntimeError(f"icddr_served: the rig did not keep up with the wall clock "
-                                   f"within {STARTUP_TIMEOUT_S:g} s ({served.error or 'too slow'})")
+                raise RuntimeError(f"icddr_served: the rig did not run {READY_S:g} s within "
+                                   f"{STARTUP_TIMEOUT_S:g} s ({served.error or 'too slow'})")
             time.sleep(0.01)
         yield IcddrServed(served, "virtual", channel, eds_path(o.profile), o)
 

@@ -14,9 +14,12 @@
 
 The thread advances the rig's virtual clock to the wall clock in small chunks (``chunk_s``) and
 waits on the wall clock in between; with ``realtime=False`` it runs as fast as it can. A rig that
-falls more than ``max_lag_s`` behind the wall clock is recorded in :attr:`Served.overruns` (the
-tool facing it sees late answers). :meth:`Served.call` runs a function in the rig's thread between
-two chunks, to inspect or disturb the world (for example to assert the external shutdown input).
+falls more than ``max_lag_s`` behind the wall clock (a starved thread on a busy machine) is
+recorded in :attr:`Served.overruns` (the tool facing it sees late answers), and its clock slips to
+``max_lag_s`` behind instead of racing to catch up: the tool's periodic frames (its heartbeat)
+keep their spacing in virtual time, so the emulated axes do not fault on the machine's load.
+:meth:`Served.call` runs a function in the rig's thread between two chunks, to inspect or disturb
+the world (for example to assert the external shutdown input).
 """
 
 from __future__ import annotations
@@ -34,6 +37,13 @@ from hil.rig import Rig
 from protocol.timing import TICK_HZ
 
 T = TypeVar("T")
+
+
+def slip_ticks(now: int, wall: int, max_lag_ticks: int) -> int:
+    """How far the served rig's clock slips [ticks] when at virtual time ``now`` the wall clock
+    says ``wall``: what its lag exceeds ``max_lag_ticks`` by. It slips rather than catch up in a
+    burst, in which the tool's periodic frames (its heartbeat) would be virtual seconds apart."""
+    return max(0, wall - now - max_lag_ticks)
 
 
 class Served:
@@ -81,8 +91,11 @@ class Served:
                         self._stop.wait((rig.now - wall + 1) / TICK_HZ)
                         continue
                     lag = wall - rig.now
-                    if lag > self.max_lag_ticks:
+                    slipped = slip_ticks(rig.now, wall, self.max_lag_ticks)
+                    if slipped:
                         self.overruns += 1
+                        t0 += slipped / TICK_HZ
+                        wall -= slipped
                     self.max_lag_s = max(self.max_lag_s, lag / TICK_HZ)
                     rig.advance_to(min(wall, rig.now + self.chunk_ticks))
                 else:

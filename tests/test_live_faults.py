@@ -184,7 +184,7 @@ def test_injections_are_logged_and_cleared(live_rig: LiveRig, capsys: pytest.Cap
 
 
 @pytest.mark.parametrize("argv,needle", [
-    (["inject", "stall", "--duration-ms", "-1"], "duration_ms -1 out of range; accepted: 0 .. 100000"),
+    (["inject", "stall", "--duration-ms", "-1"], "duration_ms -1 out of range; accepted: 0 .. 10000"),
     (["inject", "supply_sag", "--fraction", "1.5"], "fraction 1.5 out of range"),
     (["inject", "stall", "--fraction", "0.5"], "unknown key(s) ['fraction'] for stall"),
     (["inject", "corrupt"], "kind 'corrupt' acts on the simulated bus of a scenario run"),

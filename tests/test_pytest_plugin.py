@@ -32,7 +32,9 @@ def test_commission_axis_1(icddr_served):
     network.send_periodic(0x77F, b"\\x05", 0.1)  # my master's heartbeat (0x1016 watches it)
     node = canopen.BaseNode402(1, icddr_served.eds)
     network.add_node(node)
-    node.sdo.RESPONSE_TIMEOUT = 5.0
+    node.sdo.RESPONSE_TIMEOUT = 5.0  # wall-clock waits: generous, for a busy machine
+    node.TIMEOUT_SWITCH_STATE_SINGLE = node.TIMEOUT_SWITCH_STATE_FINAL = 10.0
+    node.TIMEOUT_CHECK_TPDO = 5.0
     node.nmt.state = "PRE-OPERATIONAL"
     node.setup_402_state_machine()
     node.sdo["Modes of operation"].raw = -2  # RotOffset commissioning
@@ -45,7 +47,7 @@ def test_commission_axis_1(icddr_served):
         assert time.monotonic() < deadline, f"statusword 0x{node.statusword:04X}"
         node.tpdo[1].wait_for_reception(5.0)
     assert node.statusword & 0x0100 and not node.statusword & 0x2000  # offset known, no error
-    print("ROT_OFFSET", node.sdo["RotOffset"].raw)
+    print("ROT_OFFSET", node.sdo["RotOffset"].raw, "overruns", icddr_served.served.overruns)
     node.state = "SWITCH ON DISABLED"
     assert node.state == "SWITCH ON DISABLED"
     network.sync.stop()

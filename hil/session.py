@@ -19,6 +19,8 @@ from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import TypeVar
 
+import can
+
 from hil.buses import can_log, node_buses
 from hil.clock import LockstepClock, RealTimeClock
 from hil.embedded_bus import EmbeddedBus
@@ -51,6 +53,24 @@ class SessionConfig:
     time_scale: float = 1.0
     #: the master waits this long after SYNC for the FEEDBACKs [s]
     feedback_window_s: float = FEEDBACK_WINDOW_US * 1e-6
+    #: a second CAN log listener, embedded rig only (the live view's tap, ``hil.view``): it sees
+    #: every frame the log does and changes nothing
+    tap: Callable[[can.Message], None] | None = None
+
+
+def log_listeners(log: can.Listener | None, tap: Callable[[can.Message], None] | None
+                  ) -> Callable[[can.Message], None] | None:
+    """One callback for the CAN log writer and the tap (either may be None)."""
+    if log is None:
+        return tap
+    write = log.on_message_received
+    if tap is None:
+        return write
+
+    def both(msg: can.Message) -> None:
+        write(msg)
+        tap(msg)
+    return both
 
 
 def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],
@@ -63,7 +83,7 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
     if cfg.interface == "virtual" and cfg.channel is None and not cfg.realtime:
         return _run_embedded(cfg, job, started)
     with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
-        rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None)
+        rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log_listeners(log, cfg.tap))
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
         mst = Master(buses[2], clock, node_ids=rig.node_ids, period_s=cfg.period_s,
                      feedback_window_s=cfg.feedback_window_s)
@@ -80,7 +100,7 @@ def _run_embedded(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
     """The embedded bus in lockstep: the virtual-time CAN bus model, not python-can
     (``hil.embedded_bus``). Real time (``realtime``) stays on python-can's virtual bus."""
     with can_log(cfg.log_path) as log:
-        bus = EmbeddedBus(log=log.on_message_received if log else None)
+        bus = EmbeddedBus(log=log_listeners(log, cfg.tap))
         try:
             rig = Rig(bus.axis_buses(), cfg.params, seed=cfg.seed, bus_model=bus)
             mst = Master(bus.master_bus, LockstepClock(rig), node_ids=rig.node_ids,
@@ -94,6 +114,8 @@ def _run_embedded(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
 
 def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],
                   started: Callable[[Master], None] | None) -> T:
+    if cfg.tap is not None:
+        raise ValueError("--view: only with the embedded rig (give `hil rig` the --view)")
     if cfg.log_path is not None:
         raise ValueError("--log: only available with the embedded rig (give `hil rig` the --log, "
                          "or use candump on the bus)")

@@ -9,10 +9,16 @@ import numpy as np
 LINK_M: float = 0.32
 
 
+def elbow_position(A1: np.ndarray | float, L: float = LINK_M) -> tuple[np.ndarray, np.ndarray]:
+    """(x, y) [m] of the elbow: the end of the shoulder link at angle A1 [rad]."""
+    return L * np.cos(A1), L * np.sin(A1)
+
+
 def tip_position(A1: np.ndarray | float, A2: np.ndarray | float, L: float = LINK_M
                  ) -> tuple[np.ndarray, np.ndarray]:
     """(x, y) [m] of the tip; A2 is the elbow link's angle to the base frame (Eq 2-50b)."""
-    return L * np.cos(A1) + L * np.cos(A2), L * np.sin(A1) + L * np.sin(A2)
+    xe, ye = elbow_position(A1, L)
+    return xe + L * np.cos(A2), ye + L * np.sin(A2)
 
 
 def tip_error_mm(A1d: np.ndarray, A2d: np.ndarray, A1: np.ndarray, A2: np.ndarray) -> np.ndarray:

@@ -394,3 +394,24 @@ def decode(can_id: int, data: bytes | bytearray | memoryview) -> Frame:
     if codec.node:
         return codec.cls(codec.node, *values)
     return codec.cls(*values)
+
+
+def describe(can_id: int, data: bytes | bytearray | memoryview
+             ) -> tuple[str, Frame, tuple[tuple[str, int | str], ...]]:
+    """A frame as the DBC names it: ``(message name, typed frame, ((signal, value), ...))``, a value
+    the DBC's value table names given by that name (``NmtState`` 5 is ``"OPERATIONAL"``). SDO
+    frames carry no signals here (``protocol.sdo`` parses them). Raises :class:`DecodeError` as
+    :func:`decode` does."""
+    frame = decode(can_id, data)
+    codec = _DECODERS[can_id]
+    if codec.cls is SdoFrame:
+        return codec.name, frame, ()
+    named: list[tuple[str, int | str]] = []
+    for sig_name, field in zip(codec.signals, codec.fields):
+        v = getattr(frame, field)
+        if v is None:
+            continue
+        choices = codec.message.get_signal_by_name(sig_name).choices or {}
+        label = choices.get(v)
+        named.append((sig_name, str(label) if label is not None else v))
+    return codec.name, frame, tuple(named)

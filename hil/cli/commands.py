@@ -14,6 +14,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scenarios": ("scenarios_cmd", "list the fault scenarios (run one: run --scenario PATH)"),
     "bench": ("bench_cmd", "real-time factors (full and reduced fidelity) and per-part costs"),
     "campaign": ("campaign_cmd", "run a grid of seeded runs on every core or a Dask cluster"),
+    "view": ("view_cmd", "live web view of a CAN log replayed (of a run: run --view, rig --view)"),
 }
 
 

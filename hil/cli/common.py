@@ -61,3 +61,32 @@ def add_debug(p: argparse.ArgumentParser) -> None:
     """``--debug`` after the subcommand too (argparse.SUPPRESS keeps the top-level value)."""
     p.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                    help="show tracebacks (default off)")
+
+
+#: ``--view-rate`` / ``--rate`` range of the view's snapshots [Hz of wall time].
+VIEW_RATE_RANGE_HZ = (0.5, 30.0)
+
+
+def host_address(text: str) -> str:
+    """An IP address to bind to (the view's ``--host``)."""
+    import ipaddress
+    try:
+        return str(ipaddress.ip_address(text))
+    except ValueError:
+        if text == "localhost":
+            return "127.0.0.1"
+        raise argparse.ArgumentTypeError(f"must be an IP address such as 127.0.0.1, got {text!r}"
+                                         ) from None
+
+
+def add_view_args(p: argparse.ArgumentParser, prefix: str = "--view-") -> None:
+    """Where the view listens: ``--host``/``--port`` (``hil view``) or ``--view-host``/
+    ``--view-port`` (``hil run --view``, ``hil rig --view``)."""
+    p.add_argument(f"{prefix}host", type=host_address, default="127.0.0.1", metavar="ADDR",
+                   help="the view's address to bind to (default 127.0.0.1: this machine only)")
+    p.add_argument(f"{prefix}port", type=bounded_int(0, 65535), default=8019, metavar="PORT",
+                   help="the view's TCP port, in [0, 65535]; 0 picks a free one (printed) "
+                   "(default 8019)")
+    lo, hi = VIEW_RATE_RANGE_HZ
+    p.add_argument(f"{prefix}rate", type=bounded_float(lo, hi, "Hz"), default=10.0, metavar="HZ",
+                   help=f"page updates per second, in [{lo:g}, {hi:g}] (default 10)")

@@ -7,11 +7,21 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from typing import Any
+
+import can
 
 from hil.buses import can_log, node_buses
 from hil.cli.commands import help_of
-from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
+from hil.cli.common import (
+    add_bus_args,
+    add_debug,
+    add_rig_args,
+    add_time_scale,
+    add_view_args,
+    log_file,
+)
 from hil.cli.validate import bounded_float, output_file
 from hil.physical import RigParams
 from hil.rig import Rig
@@ -22,6 +32,7 @@ from hil.rig_server import (
     RealTimeServer,
     serve_lockstep,
 )
+from hil.session import log_listeners
 from master.rtstats import RtStats
 from protocol.timing import FEEDBACK_WINDOW_US, TICK_HZ
 
@@ -65,6 +76,10 @@ def register(sub: Any) -> None:
                    "default none)")
     p.add_argument("--json", dest="json_path", type=output_file, default=None, metavar="FILE",
                    help="real time: write the rig's measurements as JSON to FILE (default none)")
+    p.add_argument("--view", action="store_true",
+                   help="serve the live web view of the rig's bus (`hil view`) while it runs "
+                   "(default off)")
+    add_view_args(p)
     add_debug(p)
     p.set_defaults(func=run, parser=p)
 
@@ -72,10 +87,21 @@ def register(sub: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.lockstep and args.time_scale != 1.0:
         args.parser.error("argument --time-scale: not with --lockstep (lockstep has no wall clock)")
+    if not args.view:
+        return _run(args, None)
+    from hil.view.live import serving
+    with serving(f"hil rig on {args.interface}:{args.channel}", args.view_host, args.view_port,
+                 rate_hz=args.view_rate) as view:
+        code = _run(args, view.tap.append)
+        view.finish()
+        return code
+
+
+def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) -> int:
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
     with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2) as buses:
-        forward = log.on_message_received if log else None
+        forward = log_listeners(log, tap)
         if args.lockstep:
             rig = Rig(buses, params, seed=args.seed, log=forward)
         else:

@@ -19,7 +19,14 @@ from pathlib import Path
 from typing import Any
 
 from hil.cli.commands import help_of
-from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
+from hil.cli.common import (
+    add_bus_args,
+    add_debug,
+    add_rig_args,
+    add_time_scale,
+    add_view_args,
+    log_file,
+)
 from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file
 from hil.physical import RigParams
 from hil.report.status import StatusLine
@@ -106,6 +113,10 @@ def register(sub: Any) -> None:
     p.add_argument("--scenario", default=None, metavar="PATH",
                    help="run a fault scenario (hil/scenarios/*.toml) instead; exit 0 only if its "
                    "expected outcome holds (default none)")
+    p.add_argument("--view", action="store_true",
+                   help="serve the live web view of the run (`hil view`) while it runs, and after "
+                   "it until Ctrl-C; embedded rig only (default off)")
+    add_view_args(p)
     add_debug(p)
     p.set_defaults(func=run, parser=p)
 
@@ -125,6 +136,8 @@ def _check(args: argparse.Namespace) -> None:
     if args.external_rig and args.job == "chapter5":
         err("argument --job: chapter5 needs the rig in this process (its report holds the rig's "
             "truth); with --external-rig use --job movements")
+    if args.view and args.external_rig:
+        err("argument --view: only with the rig in this process (give `hil rig` the --view)")
     if args.feedback_window > 500.0 / args.rate:
         err(f"argument --feedback-window: must be at most half the period ({500.0 / args.rate:g} "
             f"ms at {args.rate:g} Hz), got {args.feedback_window:g}")
@@ -132,6 +145,8 @@ def _check(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.scenario is not None:
+        if args.view:
+            args.parser.error("argument --view: not with --scenario")
         from hil.cli.scenarios_cmd import run_one
         return run_one(args.scenario, args.log_path, args.json_path)
     _check(args)
@@ -139,9 +154,24 @@ def run(args: argparse.Namespace) -> int:
     base = ROBOTS[args.robot]()
     params = dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
                                  inductance=base.inductance or args.inductance)
-    if job == "chapter5":
-        return run_chapter5(args, params)
-    return run_movements(args, params)
+    run_job = run_chapter5 if job == "chapter5" else run_movements
+    if not args.view:
+        args.tap = None
+        return run_job(args, params)
+    from hil.view.live import serving
+    from hil.view.sampler import sleep_until_interrupted
+    with serving(f"hil run --job {job} --robot {args.robot} --seed {args.seed}", args.view_host,
+                 args.view_port, rate_hz=args.view_rate) as view:
+        args.tap = view.tap.append
+        code = run_job(args, params)
+        view.finish()
+        print(f"view: run finished; still serving {view.url} (Ctrl-C stops)", file=sys.stderr,
+              flush=True)
+        try:
+            sleep_until_interrupted()
+        except KeyboardInterrupt:
+            print("view: stopped", file=sys.stderr)
+        return code
 
 
 def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
@@ -159,7 +189,8 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     log_path = str(out_dir / output.LOG_NAME)  # candump in the folder, copied to --log after
     cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
                         realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
-                        params=params, feedback_window_s=args.feedback_window / 1000.0)
+                        params=params, feedback_window_s=args.feedback_window / 1000.0,
+                        tap=args.tap)
     ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
     status = StatusLine(sys.stderr, enabled=not args.quiet)
     outcome = run_chapter5_session(cfg, ch5, status)
@@ -193,7 +224,7 @@ def run_movements(args: argparse.Namespace, params: RigParams) -> int:
                         realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path,
                         external_rig=args.external_rig, lockstep=args.lockstep,
                         time_scale=args.time_scale, params=params,
-                        feedback_window_s=args.feedback_window / 1000.0)
+                        feedback_window_s=args.feedback_window / 1000.0, tap=args.tap)
     movements = tuple(mv for mv in MOVEMENTS if mv.name in args.movements) * args.repeat
     exp_cfg = ExperimentConfig(fdc=args.fdc, movements=movements)
     wall0 = time.perf_counter()

@@ -4,9 +4,10 @@ and the :class:`Sampler` thread drains it at a bounded rate, feeds a bounded num
 sample to the :class:`~hil.view.state.ViewState` and publishes one snapshot per sample to the
 :class:`Hub`, which keeps only the newest (a slow browser skips snapshots, it never queues them).
 
-When the run makes more frames than a sample may feed, the cyclic ones (SYNC, the PDOs of every
-SYNC, heartbeats) of the oldest part are dropped and counted; the others (SDO, NMT, EMCY, MOVE,
-CONTROL) are always fed, so every SDO transfer still shows.
+When the run makes more frames than a sample may feed, the cyclic ones (SYNC and the PDOs of every
+SYNC) of the oldest part are dropped and counted; the others (SDO, NMT, heartbeats, EMCY, MOVE,
+CONTROL) are always fed, so every SDO transfer still shows. The sampler's work per second is thus
+bounded by rate x frames per sample, whatever the run's speed.
 """
 
 from __future__ import annotations
@@ -19,14 +20,17 @@ from typing import Any
 
 import can
 
-from hil.view.state import _CYCLIC, ViewState
+from hil.view.state import ViewState
 from protocol import messages as m
 from protocol.errors import DecodeError
 
 #: Snapshots per second of wall time (the page's update rate).
 DEFAULT_RATE_HZ = 10.0
 #: Frames fed to the state per sample, at most (the rest of the cyclic frames are dropped).
-MAX_FEED_PER_SAMPLE = 400
+MAX_FEED_PER_SAMPLE = 200
+#: The frames a sample may drop: those of every SYNC (heartbeats are kept: their intervals are
+#: the heartbeat jitter).
+DROPPABLE = (m.Sync, m.Feedback, m.Status, m.Demand)
 #: Frames the tap holds when nobody drains it (the oldest go first).
 TAP_FRAMES = 50_000
 
@@ -82,6 +86,7 @@ class Sampler:
         self.period_s = 1.0 / rate_hz
         self.max_feed = max_feed
         self._cyclic: dict[int, bool] = {}
+        self.cpu_s = 0.0  #: CPU time the sampler thread has used [s]
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="hil-view-sampler", daemon=True)
 
@@ -90,7 +95,7 @@ class Sampler:
         cyc = self._cyclic.get(cid)
         if cyc is None:
             try:
-                cyc = isinstance(m.decode(cid, msg.data), _CYCLIC)
+                cyc = isinstance(m.decode(cid, msg.data), DROPPABLE)
             except DecodeError:
                 cyc = False
             self._cyclic[cid] = cyc
@@ -111,7 +116,9 @@ class Sampler:
 
     def _loop(self) -> None:
         while not self._stop.wait(self.period_s):
+            t0 = time.thread_time()
             self.step()
+            self.cpu_s += time.thread_time() - t0
         self.step()  # the last frames, and the end
 
     def start(self) -> None:

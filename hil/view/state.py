@@ -103,7 +103,9 @@ class ViewState:
         self._events: deque[str] = deque(maxlen=EVENT_ROWS)
         self._emcy: deque[dict[str, Any]] = deque(maxlen=EMCY_ROWS)
         self._sdo_lines: deque[str] = deque(maxlen=SDO_ROWS)
-        self._load: deque[tuple[float, str, int]] = deque()
+        self._load: deque[tuple[float, str, int, bytes]] = deque()
+        self._bits: dict[tuple[int, bytes], int] = {}  #: frame bits [bit times], a bounded cache
+        self._drive_names: dict[int, str] = {}
         self._last_sync: tuple[float, int | None] | None = None
         self._sync_delay: dict[int, deque[float]] = {}
         self._hb_interval: dict[int, deque[float]] = {}
@@ -175,20 +177,34 @@ class ViewState:
         self._account(t_s, sender, can_id, data)
 
     def _account(self, t_s: float, sender: str, can_id: int, data: bytes) -> None:
-        try:
-            bits = frame_bits_with_ifs(can_id, data)
-        except ValueError:
-            return
         load = self._load
-        load.append((t_s, sender, bits))
-        while load and load[0][0] < t_s - LOAD_WINDOW_S:
+        load.append((t_s, sender, can_id, data))
+        while load[0][0] < t_s - LOAD_WINDOW_S:
             load.popleft()
+
+    def _frame_bits(self, can_id: int, data: bytes) -> int:
+        """Bus time of one frame with its intermission [bit times] (``hil.canbus.bits``)."""
+        key = (can_id, data)
+        bits = self._bits.get(key)
+        if bits is None:
+            if len(self._bits) > 4096:
+                self._bits.clear()
+            try:
+                bits = frame_bits_with_ifs(can_id, data)
+            except ValueError:
+                bits = 0
+            self._bits[key] = bits
+        return bits
 
     def _feedback(self, t_s: float, fr: m.Feedback) -> None:
         node = self._node(fr.node)
         node.statusword = fr.statusword
-        st = state_of(fr.statusword)
-        node.drive = st.name if st is not None else f"? 0x{fr.statusword:04X}"
+        drive = self._drive_names.get(fr.statusword)
+        if drive is None:
+            st = state_of(fr.statusword)
+            drive = self._drive_names[fr.statusword] = (
+                st.name if st is not None else f"? 0x{fr.statusword:04X}")
+        node.drive = drive
         node.angle_rad = fr.position / COUNTS_PER_RAD
         if self._last_sync is not None and self._last_sync[1] == fr.counter:
             self._sync_delay[fr.node].append(t_s - self._last_sync[0])
@@ -196,8 +212,10 @@ class ViewState:
             node.last_series_s = t_s
             ref = node.move.at(t_s) if node.move is not None else None
             series = self._series[fr.node]
-            series.append((t_s, math.degrees(node.angle_rad),
-                           None if ref is None else math.degrees(ref), node.demand_applied))
+            # rounded for the page (0.1 ms, 0.001 deg): shorter JSON, nothing visible lost
+            series.append((round(t_s, 4), round(math.degrees(node.angle_rad), 3),
+                           None if ref is None else round(math.degrees(ref), 3),
+                           node.demand_applied))
             while series and series[0][0] < t_s - SERIES_WINDOW_S:
                 series.popleft()
 
@@ -238,8 +256,8 @@ class ViewState:
             return {"total": 0.0, "by_sender": {}}
         span_bits = LOAD_WINDOW_S * BITRATE
         by: dict[str, int] = {}
-        for _, sender, bits in load:
-            by[sender] = by.get(sender, 0) + bits
+        for _, sender, can_id, data in load:
+            by[sender] = by.get(sender, 0) + self._frame_bits(can_id, data)
         return {"total": sum(by.values()) / span_bits,
                 "by_sender": {k: v / span_bits for k, v in sorted(by.items())}}
 

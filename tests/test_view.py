@@ -10,7 +10,6 @@ import socket
 import struct
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
@@ -19,7 +18,7 @@ from axis_fw.firmware import AxisFirmware
 from hil.canbus.bits import max_frame_bits_with_ifs
 from hil.session import SessionConfig, run_session
 from hil.view.replay import check_log, replay
-from hil.view.sampler import FrameTap, Hub, Sampler
+from hil.view.sampler import FrameTap, Hub, Sampler, Stream
 from hil.view.sdo_trace import SdoTracker
 from hil.view.server import ViewServer
 from hil.view.state import ViewState
@@ -83,7 +82,15 @@ def test_tracker_ignores_an_answer_without_a_request() -> None:
     assert tracker.feed(0.0, 1, False, bytes([0x60, 0x60, 0x60, 0, 0, 0, 0, 0])) is None
 
 
-def _short_session(tmp_path: Path, tap: FrameTap | None, name: str) -> Path:
+class _Frames:
+    """Every frame a session's log listener saw."""
+
+    def __init__(self) -> None:
+        self.frames: list = []
+        self.append = self.frames.append
+
+
+def _short_session(tmp_path: Path, tap: _Frames | None, name: str) -> Path:
     """Discover and enable both axes, 0.5 s of cycles: the embedded lockstep rig with a log."""
     log = tmp_path / name
 
@@ -98,15 +105,15 @@ def _short_session(tmp_path: Path, tap: FrameTap | None, name: str) -> Path:
 
 
 @pytest.fixture(scope="module")
-def session_frames(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, FrameTap, Path]:
+def session_frames(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, _Frames, Path]:
     tmp = tmp_path_factory.mktemp("view")
-    tap = FrameTap()
+    tap = _Frames()
     with_tap = _short_session(tmp, tap, "with.log")
     without = _short_session(tmp, None, "without.log")
     return with_tap, tap, without
 
 
-def test_tap_leaves_the_log_unchanged(session_frames: tuple[Path, FrameTap, Path]) -> None:
+def test_tap_leaves_the_log_unchanged(session_frames: tuple[Path, _Frames, Path]) -> None:
     """The same session with and without the view's tap writes byte-identical CAN logs, and the
     tap saw every frame the log holds."""
     with_tap, tap, without = session_frames
@@ -121,7 +128,7 @@ def _fed(frames: list) -> ViewState:
     return state
 
 
-def test_state_of_a_session(session_frames: tuple[Path, FrameTap, Path]) -> None:
+def test_state_of_a_session(session_frames: tuple[Path, _Frames, Path]) -> None:
     """After discover and enable: both axes OPERATIONAL (heartbeats) and OPERATION ENABLED (the
     last FEEDBACK's statusword through protocol.cia402), the master's discovery SDO reads shown,
     every frame counted, SYNC-to-FEEDBACK inside the 1 ms feedback window, and the bus load
@@ -148,11 +155,11 @@ def test_state_of_a_session(session_frames: tuple[Path, FrameTap, Path]) -> None
     assert snap["load"]["total"] == pytest.approx(sum(snap["load"]["by_sender"].values()))
 
 
-def test_replay_shows_the_same(session_frames: tuple[Path, FrameTap, Path]) -> None:
+def test_replay_shows_the_same(session_frames: tuple[Path, _Frames, Path]) -> None:
     """The session's candump log replayed into a tap gives the state the live tap gave."""
     log, tap, _ = session_frames
     check_log(str(log))
-    replayed = FrameTap()
+    replayed = _Frames()
     n = replay(str(log), replayed.append, speed=100.0)
     assert n == len(tap.frames)
     live, again = _fed(list(tap.frames)).snapshot(), _fed(list(replayed.frames)).snapshot()
@@ -176,9 +183,10 @@ def test_check_log_refuses(tmp_path: Path) -> None:
 def test_sampler_drops_cyclic_frames_not_sdo() -> None:
     """Fed more than a sample may take, the sampler drops the oldest cyclic frames (counted) and
     still feeds an SDO transfer that came among them."""
-    tap = FrameTap()
     state = ViewState("t")
-    sampler = Sampler(tap, state, Hub(), max_feed=100)
+    sampler = Sampler(state, Hub(), rate_hz=1e-6, max_feed=100)
+    sampler._next_s = float("inf")  # no sample until asked
+    tap = FrameTap(sampler)
     for k in range(1000):
         tap.add(k * 1e-3, 0x080, bytes([k % 240 + 1]))
         if k == 10:
@@ -190,13 +198,33 @@ def test_sampler_drops_cyclic_frames_not_sdo() -> None:
     assert len(state.snapshot()["sdo"]) == 1
 
 
-def test_hub_keeps_the_newest_only() -> None:
-    """A reader that fell behind gets the newest snapshot, not the ones it missed."""
+def test_a_stream_that_falls_behind_skips_snapshots() -> None:
+    """A browser that does not read: the hub's pushes never block, the snapshots its socket
+    cannot take are skipped (counted), and what it does receive are whole events."""
     hub = Hub()
-    for k in range(5):
-        hub.publish({"k": k})
-    seq, data = hub.wait_newer(0, 1.0)
-    assert seq == 5 and data == b'{"k":4}'
+    ours, theirs = socket.socketpair()
+    ours.setblocking(False)
+    stream = Stream(ours)
+    hub.add(stream)
+    big = {"pad": "x" * 100_000}
+    for k in range(200):
+        hub.publish({"k": k, **big})
+    assert stream.skipped > 0
+    assert hub.data.startswith(b'{"k":199')
+    theirs.setblocking(False)
+    got = b""
+    while True:
+        try:
+            chunk = theirs.recv(1 << 20)
+        except BlockingIOError:
+            break
+        got += chunk
+    events = got.split(b"\n\n")
+    assert events[-1] == b"" or stream.pending  # cut only where the socket is still taking it
+    for ev in events[:-1]:
+        assert ev.startswith(b"data: {") and ev.endswith(b"}")
+    ours.close()
+    theirs.close()
 
 
 def test_malformed_frame_is_counted() -> None:
@@ -270,7 +298,7 @@ def test_server_pushes_events(server: ViewServer) -> None:
     resp = conn.getresponse()
     assert resp.status == 200 and resp.getheader("Content-Type") == "text/event-stream"
     assert resp.fp.readline() == b'data: {"hello":1}\n'
-    threading.Thread(target=server.hub.publish, args=({"hello": 2},)).start()
+    server.hub.publish({"hello": 2})
     assert resp.fp.readline() == b"\n"
     assert resp.fp.readline() == b'data: {"hello":2}\n'
     conn.close()
@@ -298,4 +326,4 @@ def test_view_starts_and_stops() -> None:
     view.finish()
     view.close()
     assert view.state.done
-    assert not view.sampler._thread.is_alive()
+    assert not view.idle.is_alive()

@@ -92,7 +92,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.view.live import serving
     with serving(f"hil rig on {args.interface}:{args.channel}", args.view_host, args.view_port,
                  rate_hz=args.view_rate) as view:
-        code = _run(args, view.tap.append)
+        code = _run(args, view.tap)
         view.finish()
         return code
 

@@ -162,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
     from hil.view.sampler import sleep_until_interrupted
     with serving(f"hil run --job {job} --robot {args.robot} --seed {args.seed}", args.view_host,
                  args.view_port, rate_hz=args.view_rate) as view:
-        args.tap = view.tap.append
+        args.tap = view.tap
         code = run_job(args, params)
         view.finish()
         print(f"view: run finished; still serving {view.url} (Ctrl-C stops)", file=sys.stderr,

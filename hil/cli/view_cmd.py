@@ -39,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
     from hil.view.sampler import sleep_until_interrupted
 
     check_log(args.log_path)
-    with serving(f"replay of {args.log_path}", args.host, args.port, rate_hz=args.rate) as view:
+    with serving(f"replay of {args.log_path}", args.host, args.port, rate_hz=args.rate,
+                 budget=None) as view:
         stop = threading.Event()
         try:
             n = replay(args.log_path, view.tap, args.speed, stop)

@@ -7,7 +7,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import TextIO
 
-from hil.view.sampler import DEFAULT_RATE_HZ, FrameTap, Hub, Sampler
+from hil.view.sampler import DEFAULT_BUDGET, DEFAULT_RATE_HZ, FrameTap, Hub, IdleSampler, Sampler
 from hil.view.server import DEFAULT_HOST, ViewServer
 from hil.view.state import ViewState
 
@@ -16,35 +16,41 @@ class View:
     """``tap`` is the run's CAN log listener; the page is at ``url``."""
 
     def __init__(self, source: str, host: str = DEFAULT_HOST, port: int = 0,
-                 rate_hz: float = DEFAULT_RATE_HZ) -> None:
-        self.tap = FrameTap()
+                 rate_hz: float = DEFAULT_RATE_HZ, budget: float | None = DEFAULT_BUDGET) -> None:
         self.state = ViewState(source)
         self.hub = Hub()
-        self.sampler = Sampler(self.tap, self.state, self.hub, rate_hz)
+        self.sampler = Sampler(self.state, self.hub, rate_hz, budget=budget)
+        self.tap = FrameTap(self.sampler)
+        self.idle = IdleSampler(self.sampler)
         self.server = ViewServer(self.hub, host, port)
         self.url = self.server.url
 
     def start(self) -> View:
         self.sampler.step()  # the page has a snapshot from its first request
-        self.sampler.start()
+        self.idle.start()
         self.server.start()
         return self
 
     def finish(self) -> None:
         """The run is over: the last frames in, the page marked done (it stays served)."""
-        self.sampler.stop(done=True)
+        if self.idle.is_alive():
+            self.idle.stop()
+        self.state.done = True
+        self.sampler.step()
 
     def close(self) -> None:
-        if not self.state.done:
-            self.sampler.stop(done=False)
+        if self.idle.is_alive():
+            self.idle.stop()
         self.server.stop()
 
 
 @contextmanager
 def serving(source: str, host: str, port: int, out: TextIO = sys.stderr,
-            rate_hz: float = DEFAULT_RATE_HZ) -> Iterator[View]:
-    """A started view, its address printed on ``out``; closed on leaving."""
-    view = View(source, host, port, rate_hz).start()
+            rate_hz: float = DEFAULT_RATE_HZ, budget: float | None = DEFAULT_BUDGET
+            ) -> Iterator[View]:
+    """A started view, its address printed on ``out``; closed on leaving (``budget``: None for a
+    replay, which has no run to protect)."""
+    view = View(source, host, port, rate_hz, budget).start()
     print(f"view: {view.url} ({source})", file=out, flush=True)
     try:
         yield view

@@ -1,18 +1,30 @@
-"""From the run to the page without the run ever waiting: the :class:`FrameTap` is the run's CAN
-log listener (one ``deque.append`` per frame, bounded: when nobody drains it the oldest frames go),
-and the :class:`Sampler` thread drains it at a bounded rate, feeds a bounded number of frames per
-sample to the :class:`~hil.view.state.ViewState` and publishes one snapshot per sample to the
-:class:`Hub`, which keeps only the newest (a slow browser skips snapshots, it never queues them).
+"""From the run to the page without the run ever waiting.
+
+The :class:`FrameTap` is one more listener of the run's CAN log: it appends each frame to a
+bounded queue and, every :data:`CHECK_EVERY` frames, looks at the wall clock; once a sample is
+due (:data:`DEFAULT_RATE_HZ` a second) the :class:`Sampler` feeds at most
+:data:`MAX_FEED_PER_SAMPLE` of the queued frames to the :class:`~hil.view.state.ViewState` and
+publishes one snapshot to the :class:`Hub`, which writes it to every event stream without
+blocking: a stream whose socket has not taken the previous snapshot yet skips this one (the
+browser falls behind, the run never does).
+
+All of it runs in the run's own thread, in bounded steps: at most rate x (frames per sample + one
+snapshot), and at most :data:`DEFAULT_BUDGET` of the run thread's own CPU time (on a loaded
+machine the page updates less often, the run is not slowed more). A sampler thread of its own
+would cost a lockstep run more than its CPU time: every hand-over of Python's GIL between it and
+the run waits for the OS to schedule the other thread, which on a loaded machine is milliseconds
+(``benchmarks/bench_view.py`` measured 1.24x that way).
 
 When the run makes more frames than a sample may feed, the cyclic ones (SYNC and the PDOs of every
 SYNC) of the oldest part are dropped and counted; the others (SDO, NMT, heartbeats, EMCY, MOVE,
-CONTROL) are always fed, so every SDO transfer still shows. The sampler's work per second is thus
-bounded by rate x frames per sample, whatever the run's speed.
+CONTROL) are always fed, so every SDO transfer still shows.
 """
 
 from __future__ import annotations
 
+import errno
 import json
+import socket
 import threading
 import time
 from collections import deque
@@ -24,71 +36,117 @@ from hil.view.state import ViewState
 from protocol import messages as m
 from protocol.errors import DecodeError
 
-#: Snapshots per second of wall time (the page's update rate).
+#: Snapshots per second of wall time, at most (the page's update rate).
 DEFAULT_RATE_HZ = 10.0
+#: The share of the run's own CPU time the samples may take, at most (a live run; a replay has no
+#: run to protect): a sample due while they have used more waits until the run has caught up.
+DEFAULT_BUDGET = 0.03
 #: Frames fed to the state per sample, at most (the rest of the cyclic frames are dropped).
 MAX_FEED_PER_SAMPLE = 200
+#: The tap looks at the wall clock once per this many frames.
+CHECK_EVERY = 32
+#: Frames the tap holds between samples, at most (the oldest go first).
+TAP_FRAMES = 50_000
 #: The frames a sample may drop: those of every SYNC (heartbeats are kept: their intervals are
 #: the heartbeat jitter).
 DROPPABLE = (m.Sync, m.Feedback, m.Status, m.Demand)
-#: Frames the tap holds when nobody drains it (the oldest go first).
-TAP_FRAMES = 50_000
 
 
-class FrameTap:
-    """A CAN log listener (``tap(msg)``) for the view: costs the run one append per frame."""
+class Stream:
+    """One browser's event stream: a non-blocking socket and what it has not yet taken."""
 
-    def __init__(self, maxlen: int = TAP_FRAMES) -> None:
-        self.frames: deque[can.Message] = deque(maxlen=maxlen)
-        self.append = self.frames.append
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.pending = b""
+        self.skipped = 0  #: snapshots not sent because the previous one was still pending
+        self.gone = threading.Event()
+        self.lock = threading.Lock()
 
-    def __call__(self, msg: can.Message) -> None:
-        self.append(msg)
+    def offer(self, event: bytes) -> None:
+        """Send ``event`` unless the last one is still on its way (then it is skipped)."""
+        with self.lock:
+            if self.gone.is_set():
+                return
+            if self.pending:
+                self._send(self.pending)
+                if self.pending:
+                    self.skipped += 1
+                    return
+            self._send(event)
 
-    def add(self, t_s: float, can_id: int, data: bytes) -> None:
-        """A frame that is not a ``can.Message`` (tests, the replay)."""
-        self.append(can.Message(timestamp=t_s, arbitration_id=can_id, data=data))
+    def _send(self, data: bytes) -> None:
+        try:
+            n = self.sock.send(data)
+        except BlockingIOError:
+            n = 0
+        except OSError as exc:
+            if exc.errno not in (errno.EAGAIN, errno.EWOULDBLOCK):
+                self.gone.set()
+                self.pending = b""
+                return
+            n = 0
+        self.pending = data[n:]
 
 
 class Hub:
-    """The newest snapshot, as the bytes of one server-sent event; readers wait for a newer one."""
+    """The newest snapshot (``data``, for ``/state`` and a new stream's first event) and the
+    event streams it is pushed to."""
 
     def __init__(self) -> None:
-        self._cond = threading.Condition()
+        self._lock = threading.Lock()
+        self.streams: list[Stream] = []
         self.seq = 0
         self.data = b""
-        self.closed = False
+        self.closed = threading.Event()
 
     def publish(self, doc: dict[str, Any]) -> None:
         body = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
-        with self._cond:
+        event = b"data: " + body + b"\n\n"
+        with self._lock:
             self.seq += 1
             self.data = body
-            self._cond.notify_all()
+            streams = list(self.streams)
+        for s in streams:
+            s.offer(event)
 
-    def wait_newer(self, seq: int, timeout_s: float) -> tuple[int, bytes]:
-        with self._cond:
-            self._cond.wait_for(lambda: self.seq > seq or self.closed, timeout_s)
-            return self.seq, self.data
+    def add(self, stream: Stream) -> None:
+        with self._lock:
+            self.streams.append(stream)
+            first = b"data: " + self.data + b"\n\n" if self.data else b""
+        if first:
+            stream.offer(first)
+
+    def remove(self, stream: Stream) -> None:
+        with self._lock:
+            if stream in self.streams:
+                self.streams.remove(stream)
 
     def close(self) -> None:
-        with self._cond:
-            self.closed = True
-            self._cond.notify_all()
+        self.closed.set()
+        with self._lock:
+            streams = list(self.streams)
+        for s in streams:
+            s.gone.set()
 
 
 class Sampler:
-    """The thread between tap and hub (``start``/``stop``; ``step`` does one sample)."""
+    """Drains the tap into the state and publishes a snapshot (:meth:`step`), when due
+    (:meth:`due`)."""
 
-    def __init__(self, tap: FrameTap, state: ViewState, hub: Hub, rate_hz: float = DEFAULT_RATE_HZ,
-                 max_feed: int = MAX_FEED_PER_SAMPLE) -> None:
-        self.tap, self.state, self.hub = tap, state, hub
+    def __init__(self, state: ViewState, hub: Hub, rate_hz: float = DEFAULT_RATE_HZ,
+                 max_feed: int = MAX_FEED_PER_SAMPLE, budget: float | None = None) -> None:
+        self.state, self.hub = state, hub
         self.period_s = 1.0 / rate_hz
         self.max_feed = max_feed
+        self.budget = budget
+        self._run_cpu0: float | None = None  #: the run thread's CPU clock at its first frame [s]
+        self.frames: deque[can.Message] = deque(maxlen=TAP_FRAMES)
         self._cyclic: dict[int, bool] = {}
-        self.cpu_s = 0.0  #: CPU time the sampler thread has used [s]
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="hil-view-sampler", daemon=True)
+        self._next_s = 0.0
+        self.cpu_s = 0.0  #: CPU time the samples have taken [s]
+        self.samples = 0
+        self.last_s = 0.0  #: wall time of the last sample [s, time.monotonic]
+        self._busy = threading.Lock()
 
     def _is_cyclic(self, msg: can.Message) -> bool:
         cid = msg.arbitration_id
@@ -101,8 +159,33 @@ class Sampler:
             self._cyclic[cid] = cyc
         return cyc
 
-    def step(self) -> None:
-        q = self.tap.frames
+    def due(self) -> None:
+        """A sample if one is due by the wall clock and the budget allows it (none if another
+        thread is taking one: the run does not wait)."""
+        now = time.monotonic()
+        if now < self._next_s:
+            return
+        if self.budget is not None:
+            run_cpu = time.thread_time()
+            if self._run_cpu0 is None:
+                self._run_cpu0 = run_cpu
+            if self.cpu_s > self.budget * (run_cpu - self._run_cpu0):
+                return
+        self._next_s = now + self.period_s
+        self.step(wait=False)
+
+    def step(self, wait: bool = True) -> None:
+        if not self._busy.acquire(blocking=wait):
+            return
+        try:
+            self._step()
+        finally:
+            self._busy.release()
+
+    def _step(self) -> None:
+        t0 = time.thread_time()
+        self.last_s = time.monotonic()
+        q = self.frames
         n = len(q)
         batch = [q.popleft() for _ in range(n)]
         state = self.state
@@ -113,22 +196,56 @@ class Sampler:
                 continue
             state.feed(msg.timestamp, msg.arbitration_id, bytes(msg.data))
         self.hub.publish(state.snapshot())
+        self.samples += 1
+        self.cpu_s += time.thread_time() - t0
+
+
+class FrameTap:
+    """A CAN log listener (``tap(msg)``) for the view, called in the run's thread."""
+
+    def __init__(self, sampler: Sampler) -> None:
+        self.sampler = sampler
+        self._append = sampler.frames.append
+        self._count = 0
+
+    def __call__(self, msg: can.Message) -> None:
+        self._append(msg)
+        self._count += 1
+        if self._count >= CHECK_EVERY:
+            self._count = 0
+            self.sampler.due()
+
+    def add(self, t_s: float, can_id: int, data: bytes) -> None:
+        """A frame that is not a ``can.Message`` (tests)."""
+        self(can.Message(timestamp=t_s, arbitration_id=can_id, data=data))
+
+
+class IdleSampler:
+    """A sample now and then while no frames come (a rig waiting for its master, a log's pause):
+    a thread that wakes every ``idle_s`` and samples only if nothing did for that long."""
+
+    def __init__(self, sampler: Sampler, idle_s: float = 1.0) -> None:
+        self.sampler, self.idle_s = sampler, idle_s
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="hil-view-idle", daemon=True)
 
     def _loop(self) -> None:
-        while not self._stop.wait(self.period_s):
-            t0 = time.thread_time()
-            self.step()
-            self.cpu_s += time.thread_time() - t0
-        self.step()  # the last frames, and the end
+        queued = -1
+        while not self._stop.wait(self.idle_s):
+            now_queued = len(self.sampler.frames)
+            if now_queued == queued and time.monotonic() - self.sampler.last_s >= self.idle_s:
+                self.sampler.step(wait=False)  # no frame came for a while: nothing to slow
+            queued = now_queued
 
     def start(self) -> None:
         self._thread.start()
 
-    def stop(self, done: bool = True) -> None:
-        """Take the last frames; ``done`` marks the run finished on the page."""
-        self.state.done = done
+    def stop(self) -> None:
         self._stop.set()
         self._thread.join()
+
+    def is_alive(self) -> bool:
+        return self._thread.is_alive()
 
 
 def sleep_until_interrupted() -> None:

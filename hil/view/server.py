@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import http.server
 import ipaddress
+import select
 import socket
 import threading
 from importlib import resources
 from typing import Any
 
-from hil.view.sampler import Hub
+from hil.view.sampler import Hub, Stream
 
 DEFAULT_HOST = "127.0.0.1"
 #: Event streams served at once, at most.
@@ -111,30 +112,43 @@ class _Handler(http.server.BaseHTTPRequestHandler):
             self._refuse(404, "not found")
 
     def _events(self) -> None:
+        """Headers, then the socket goes to the hub, which pushes every snapshot without
+        blocking (:class:`~hil.view.sampler.Stream`); this thread only watches for the browser
+        leaving and sends a keep-alive comment when the stream is idle."""
         srv = self.server
         if not srv.streams.acquire(blocking=False):
             self._refuse(503, f"busy: at most {MAX_STREAMS} event streams")
             return
+        self.close_connection = True
         try:
             self.send_response(200)
             self.send_header("Content-Type", "text/event-stream")
             for k, v in _SECURITY_HEADERS:
                 self.send_header(k, v)
             self.end_headers()
-            seq = 0
-            while not srv.hub.closed:
-                new, data = srv.hub.wait_newer(seq, IDLE_S)
-                if new == seq:
-                    self.wfile.write(b": keep-alive\n\n")
-                else:
-                    seq = new
-                    self.wfile.write(b"data: " + data + b"\n\n")
-                self.wfile.flush()
+            self.wfile.flush()
+            sock = self.connection
+            sock.setblocking(False)
+            stream = Stream(sock)
+            srv.hub.add(stream)
+            try:
+                while not stream.gone.is_set() and not srv.hub.closed.is_set():
+                    readable, _, _ = select.select([sock], [], [], IDLE_S)
+                    if readable:
+                        try:
+                            if not sock.recv(4096):
+                                break  # the browser closed the stream
+                        except BlockingIOError:
+                            pass
+                    else:
+                        stream.offer(b": keep-alive\n\n")
+            finally:
+                srv.hub.remove(stream)
+                stream.gone.set()
         except OSError:
             pass  # the browser went away
         finally:
             srv.streams.release()
-            self.close_connection = True
 
 
 class ViewServer(http.server.ThreadingHTTPServer):
@@ -152,7 +166,7 @@ class ViewServer(http.server.ThreadingHTTPServer):
         self.streams = threading.BoundedSemaphore(MAX_STREAMS)
         self._files: dict[str, bytes] = {}
         self._thread = threading.Thread(target=self.serve_forever, name="hil-view-server",
-                                        kwargs={"poll_interval": 0.2}, daemon=True)
+                                        kwargs={"poll_interval": 0.5}, daemon=True)
 
     @property
     def url(self) -> str:

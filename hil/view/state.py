@@ -34,7 +34,7 @@ from protocol.timing import BITRATE
 #: The master's node id (its heartbeat, 0x77F).
 MASTER_NODE = 127
 #: Plot samples: at most one per axis per this much bus time [s], over the last window [s].
-SERIES_STEP_S = 0.02
+SERIES_STEP_S = 0.04
 SERIES_WINDOW_S = 6.0
 #: Bus load is measured over this much bus time [s] before the newest frame.
 LOAD_WINDOW_S = 0.5

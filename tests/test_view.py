@@ -21,7 +21,7 @@ from hil.view.replay import check_log, replay
 from hil.view.sampler import FrameTap, Hub, Sampler, Stream
 from hil.view.sdo_trace import SdoTracker
 from hil.view.server import ViewServer
-from hil.view.state import ViewState
+from hil.view.state import SERIES_STEP_S, ViewState
 from master.master import Master
 from protocol import dictionary
 from protocol.cia402 import state_of
@@ -180,24 +180,31 @@ def test_check_log_refuses(tmp_path: Path) -> None:
         check_log(str(empty))
 
 
-def test_sampler_drops_cyclic_frames_not_sdo() -> None:
-    """Fed more than a sample may take, the sampler drops the oldest cyclic frames (counted) and
-    still feeds an SDO transfer that came among them."""
+def test_sampler_thins_the_oldest_frames_and_keeps_sdo() -> None:
+    """Fed more than a sample may take, the sampler feeds the newest ``max_feed`` frames whole;
+    of the older ones it drops the DEMANDs, keeps one FEEDBACK per plot step (counted: hand
+    count below) and every SYNC and SDO frame, so an SDO transfer among them still shows."""
     state = ViewState("t")
     sampler = Sampler(state, Hub(), rate_hz=1e-6, max_feed=100)
     sampler._next_s = float("inf")  # no sample until asked
     tap = FrameTap(sampler)
+    step = 2.0 ** -8  # [s] between cycles, exact in binary: 11 steps = 42.97 ms >= 40 ms
+    assert 10 * step < SERIES_STEP_S <= 11 * step
     for k in range(1000):
-        tap.add(k * 1e-3, 0x080, bytes([k % 240 + 1]))
+        t = k * step
+        tap.add(t, 0x080, bytes([k % 240 + 1]))
+        tap.add(t, 0x181, bytes([0x37, 0x02, 0, 0, 0, 0, k % 240 + 1, 0]))
+        tap.add(t, 0x201, bytes([0, 0, k % 240 + 1]))
         if k == 10:
-            tap.add(k * 1e-3, 0x601, struct.pack("<BHB", 0x2F, 0x6060, 0) + bytes([1, 0, 0, 0]))
-            tap.add(k * 1e-3, 0x581, struct.pack("<BHB", 0x60, 0x6060, 0) + bytes(4))
+            tap.add(t, 0x601, struct.pack("<BHB", 0x2F, 0x6060, 0) + bytes([1, 0, 0, 0]))
+            tap.add(t, 0x581, struct.pack("<BHB", 0x60, 0x6060, 0) + bytes(4))
     sampler.step()
-    assert state.dropped == 900
-    assert state.frames == 102
+    # 3002 frames; the oldest 2902 are cycles 0..965 whole, the SDO pair, and the SYNC and
+    # FEEDBACK of cycle 966. Fed of those: 967 SYNCs, the FEEDBACKs of cycles 0, 11, ..., 957
+    # (88), the 2 SDO frames; dropped: the rest.
+    assert state.frames == 967 + 88 + 2 + 100
+    assert state.dropped == 2902 - (967 + 88 + 2)
     assert len(state.snapshot()["sdo"]) == 1
-
-
 def test_a_stream_that_falls_behind_skips_snapshots() -> None:
     """A browser that does not read: the hub's pushes never block, the snapshots its socket
     cannot take are skipped (counted), and what it does receive are whole events."""

@@ -15,9 +15,9 @@ would cost a lockstep run more than its CPU time: every hand-over of Python's GI
 the run waits for the OS to schedule the other thread, which on a loaded machine is milliseconds
 (``benchmarks/bench_view.py`` measured 1.24x that way).
 
-When the run makes more frames than a sample may feed, the cyclic ones (SYNC and the PDOs of every
-SYNC) of the oldest part are dropped and counted; the others (SDO, NMT, heartbeats, EMCY, MOVE,
-CONTROL) are always fed, so every SDO transfer still shows.
+When the run makes more frames than a sample may feed, the oldest part is thinned (:data:`THINNED`,
+:data:`DROPPED`; the frames left out are counted): the plots keep one point per step, and every
+SDO transfer, state change and EMCY still shows.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from typing import Any
 
 import can
 
-from hil.view.state import ViewState
+from hil.view.state import SERIES_STEP_S, ViewState
 from protocol import messages as m
 from protocol.errors import DecodeError
 
@@ -47,9 +47,12 @@ MAX_FEED_PER_SAMPLE = 200
 CHECK_EVERY = 32
 #: Frames the tap holds between samples, at most (the oldest go first).
 TAP_FRAMES = 50_000
-#: The frames a sample may drop: those of every SYNC (heartbeats are kept: their intervals are
-#: the heartbeat jitter).
-DROPPABLE = (m.Sync, m.Feedback, m.Status, m.Demand)
+#: Beyond the newest frames of a sample, the FEEDBACKs and STATUSes are thinned to one per node
+#: per plot step (what the plots draw) and the DEMANDs are dropped; everything else (SYNC, SDO,
+#: NMT, heartbeats, EMCY, MOVE, CONTROL) is always fed.
+THINNED = (m.Feedback, m.Status)
+DROPPED = (m.Demand,)
+_KEEP, _THIN, _DROP = 0, 1, 2
 
 
 class Stream:
@@ -141,23 +144,25 @@ class Sampler:
         self.budget = budget
         self._run_cpu0: float | None = None  #: the run thread's CPU clock at its first frame [s]
         self.frames: deque[can.Message] = deque(maxlen=TAP_FRAMES)
-        self._cyclic: dict[int, bool] = {}
+        self._kind: dict[int, int] = {}
+        self._thinned_at: dict[int, float] = {}  #: can_id -> bus time of the last one fed [s]
         self._next_s = 0.0
         self.cpu_s = 0.0  #: CPU time the samples have taken [s]
         self.samples = 0
         self.last_s = 0.0  #: wall time of the last sample [s, time.monotonic]
         self._busy = threading.Lock()
 
-    def _is_cyclic(self, msg: can.Message) -> bool:
+    def _kind_of(self, msg: can.Message) -> int:
         cid = msg.arbitration_id
-        cyc = self._cyclic.get(cid)
-        if cyc is None:
+        kind = self._kind.get(cid)
+        if kind is None:
             try:
-                cyc = isinstance(m.decode(cid, msg.data), DROPPABLE)
+                fr = m.decode(cid, msg.data)
             except DecodeError:
-                cyc = False
-            self._cyclic[cid] = cyc
-        return cyc
+                fr = None
+            kind = self._kind[cid] = (_THIN if isinstance(fr, THINNED)
+                                      else _DROP if isinstance(fr, DROPPED) else _KEEP)
+        return kind
 
     def due(self) -> None:
         """A sample if one is due by the wall clock and the budget allows it (none if another
@@ -190,10 +195,19 @@ class Sampler:
         batch = [q.popleft() for _ in range(n)]
         state = self.state
         cut = n - self.max_feed
+        thinned_at = self._thinned_at
         for i, msg in enumerate(batch):
-            if i < cut and self._is_cyclic(msg):
-                state.dropped += 1
-                continue
+            if i < cut:
+                kind = self._kind_of(msg)
+                if kind == _DROP:
+                    state.dropped += 1
+                    continue
+                if kind == _THIN:
+                    cid, t = msg.arbitration_id, msg.timestamp
+                    if t - thinned_at.get(cid, -1e300) < SERIES_STEP_S:
+                        state.dropped += 1
+                        continue
+                    thinned_at[cid] = t
             state.feed(msg.timestamp, msg.arbitration_id, bytes(msg.data))
         self.hub.publish(state.snapshot())
         self.samples += 1

@@ -294,7 +294,7 @@ class ViewState:
             "load": self._bus_load(), "sdo_round_trip_ms": _stats_ms(self._sdo_rtt),
             "sdo": list(self._sdo_lines), "events": list(self._events),
             "trace": [self._line(*f) for f in self._trace],
-            "window_s": SERIES_WINDOW_S,
+            "window_s": SERIES_WINDOW_S, "gap_s": 3 * SERIES_STEP_S,
         }
 
 

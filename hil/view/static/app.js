@@ -31,7 +31,7 @@ function drawArm(arm) {
 }
 
 // series: [[t_s, angle_deg, reference_deg|null, demand|null], ...] per node
-function drawPlot(id, nodes, column, withReference, tEnd, window_s) {
+function drawPlot(id, nodes, column, withReference, tEnd, window_s, gap_s) {
   const c = $(id), g = c.getContext("2d");
   const W = c.width, H = c.height, L = 50, B = 18;
   g.clearRect(0, 0, W, H);
@@ -57,9 +57,12 @@ function drawPlot(id, nodes, column, withReference, tEnd, window_s) {
   nodes.forEach((n, i) => {
     const line = (k, dash) => {
       g.setLineDash(dash); g.strokeStyle = COLOURS[i % COLOURS.length]; g.lineWidth = 1.5;
-      g.beginPath(); let pen = false;
+      g.beginPath(); let pen = false, tPrev = -Infinity;
       for (const p of n.series) {
-        if (p[k] === null) { pen = false; continue; }
+        // no line across a gap: frames the view dropped, or a reference that ended
+        if (p[k] === null || p[0] - tPrev > gap_s) pen = false;
+        tPrev = p[0];
+        if (p[k] === null) continue;
         const x = X(p[0]), y = Y(p[k]);
         if (pen) g.lineTo(x, y); else g.moveTo(x, y);
         pen = true;
@@ -81,9 +84,8 @@ function renderNodes(s) {
   s.nodes.forEach((n, i) => {
     const row = body.rows[i] || body.insertRow();
     row.dataset.node = n.node;
-    while (row.cells.length < 6) row.insertCell();
-    const cells = [String(n.node), n.nmt, n.drive, n.mode, fmt(n.angle_deg, 2),
-                   n.demand_applied === null ? "-" : String(n.demand_applied)];
+    while (row.cells.length < 5) row.insertCell();
+    const cells = [String(n.node), n.nmt, n.drive, n.mode, fmt(n.angle_deg, 2)];
     cells.forEach((v, k) => text(row.cells[k], v));
     row.cells[1].className = "nmt";
     row.cells[2].className = "drive state-" + n.drive;
@@ -141,8 +143,8 @@ function render(s) {
   text(st, s.done ? "finished" : "live"); st.className = "status " + (s.done ? "done" : "live");
   drawArm(s.arm);
   renderNodes(s);
-  drawPlot("plot-angles", s.nodes, 1, true, s.t_s, s.window_s);
-  drawPlot("plot-demand", s.nodes, 3, false, s.t_s, s.window_s);
+  drawPlot("plot-angles", s.nodes, 1, true, s.t_s, s.window_s, s.gap_s);
+  drawPlot("plot-demand", s.nodes, 3, false, s.t_s, s.window_s, s.gap_s);
   renderLoad(s.load);
   renderTiming(s);
   renderLines("emcy", s.emcy.map((e) => fmt(e.t_s, 4) + " axis " + e.node + " " + e.error_code +

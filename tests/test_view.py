@@ -69,8 +69,8 @@ def test_sdo_transfers_one_line_each(dut: AxisFirmware) -> None:
     lines = state.snapshot()["sdo"]
     assert len(lines) == 3, lines
     assert "axis 1 SDO read 0x1008:00 Manufacturer device name" in lines[0]
-    assert repr(dictionary.DEVICE_NAME) in lines[0]
-    assert "axis 1 SDO write 0x2001:00 Demand limit = 26000 (0x6590)" in lines[1]
+    assert f"= {dictionary.DEVICE_NAME!r} ({len(dictionary.DEVICE_NAME.encode())} bytes, " in lines[0]
+    assert "axis 1 SDO write 0x2001:00 Demand limit = 26000 (0x6590) (2 bytes, " in lines[1]
     assert "aborted 0x06020000 (object does not exist" in lines[2]
     rtt = state.snapshot()["sdo_round_trip_ms"]
     assert rtt["max"] == pytest.approx(1.0)  # every answer fed 1 ms after its request

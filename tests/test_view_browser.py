@@ -135,7 +135,7 @@ def _check_page(driver: Any, url: str) -> None:
     assert _js(driver, _PLOT) != before, "the joint-angle plot did not change over 2 s"
     t_after = float(_js(driver, "return document.getElementById('time').textContent"))
     assert t_after > t_before
-    pattern = re.compile(r"axis [12] SDO write 0x6060:00 Modes of operation = -?\d+ \(")
+    pattern = re.compile(r"axis [12] SDO write 0x6060:00 Modes of operation = -?\d+ \(1 byte, ")
     _until("an SDO transfer decoded in the SDO list", lambda: pattern.search(_js(driver, _SDO)))
     _until("an SDO transfer decoded in the trace", lambda: pattern.search(_js(driver, _TRACE)))
 

@@ -123,8 +123,8 @@ class SdoTracker:
             return None
 
     def describe(self, tr: SdoTransfer) -> str:
-        """``axis 1 SDO write 0x6060:00 Modes of operation = -1 (0.12 ms)``: names and types
-        from the EDS; raw bytes when the EDS does not know the entry."""
+        """``axis 1 SDO write 0x6060:00 Modes of operation = -1 (1 byte, 0.12 ms)``: names and
+        types from the EDS; raw bytes when the EDS does not know the entry."""
         var = self._entry(tr.index, tr.subindex)
         where = f"0x{tr.index:04X}:{tr.subindex:02X}"
         name = var.name if var is not None else "(not in the EDS)"
@@ -132,10 +132,12 @@ class SdoTracker:
                 and not isinstance(var.parent, canopen.ObjectDictionary):
             name = f"{var.parent.name}: {var.name}"
         head = f"axis {tr.node} SDO {tr.kind} {where} {name}"
-        took = f" ({(tr.t_end_s - tr.t_start_s) * 1e3:.2f} ms)"
+        ms = f"{(tr.t_end_s - tr.t_start_s) * 1e3:.2f} ms"
         if tr.abort is not None:
-            return f"{head} aborted 0x{tr.abort:08X} ({sdo.describe_abort(tr.abort)}){took}"
-        return f"{head} = {self._value(var, bytes(tr.data))}{took}"
+            return f"{head} aborted 0x{tr.abort:08X} ({sdo.describe_abort(tr.abort)}) ({ms})"
+        n = len(tr.data)
+        return (f"{head} = {self._value(var, bytes(tr.data))} "
+                f"({n} byte{'' if n == 1 else 's'}, {ms})")
 
     @staticmethod
     def _value(var: Any, raw: bytes) -> str:

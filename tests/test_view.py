@@ -182,8 +182,8 @@ def test_check_log_refuses(tmp_path: Path) -> None:
 
 def test_sampler_thins_the_oldest_frames_and_keeps_sdo() -> None:
     """Fed more than a sample may take, the sampler feeds the newest ``max_feed`` frames whole;
-    of the older ones it drops the DEMANDs, keeps one FEEDBACK per plot step (counted: hand
-    count below) and every SYNC and SDO frame, so an SDO transfer among them still shows."""
+    of the older ones it drops the DEMANDs, keeps one SYNC and one FEEDBACK per plot step (hand
+    count below) and every SDO frame, so an SDO transfer among them still shows."""
     state = ViewState("t")
     sampler = Sampler(state, Hub(), rate_hz=1e-6, max_feed=100)
     sampler._next_s = float("inf")  # no sample until asked
@@ -200,10 +200,10 @@ def test_sampler_thins_the_oldest_frames_and_keeps_sdo() -> None:
             tap.add(t, 0x581, struct.pack("<BHB", 0x60, 0x6060, 0) + bytes(4))
     sampler.step()
     # 3002 frames; the oldest 2902 are cycles 0..965 whole, the SDO pair, and the SYNC and
-    # FEEDBACK of cycle 966. Fed of those: 967 SYNCs, the FEEDBACKs of cycles 0, 11, ..., 957
-    # (88), the 2 SDO frames; dropped: the rest.
-    assert state.frames == 967 + 88 + 2 + 100
-    assert state.dropped == 2902 - (967 + 88 + 2)
+    # FEEDBACK of cycle 966. Fed of those: the SYNCs and FEEDBACKs of cycles 0, 11, ..., 957
+    # (88 each; no MOVE waits for a SYNC), the 2 SDO frames; dropped: the rest.
+    assert state.frames == 88 + 88 + 2 + 100
+    assert state.dropped == 2902 - (88 + 88 + 2)
     assert len(state.snapshot()["sdo"]) == 1
 def test_a_stream_that_falls_behind_skips_snapshots() -> None:
     """A browser that does not read: the hub's pushes never block, the snapshots its socket

@@ -48,11 +48,12 @@ CHECK_EVERY = 32
 #: Frames the tap holds between samples, at most (the oldest go first).
 TAP_FRAMES = 50_000
 #: Beyond the newest frames of a sample, the FEEDBACKs and STATUSes are thinned to one per node
-#: per plot step (what the plots draw) and the DEMANDs are dropped; everything else (SYNC, SDO,
-#: NMT, heartbeats, EMCY, MOVE, CONTROL) is always fed.
+#: per plot step (what the plots draw), the SYNCs too unless a MOVE waits for its start counter,
+#: and the DEMANDs are dropped; everything else (SDO, NMT, heartbeats, EMCY, MOVE, CONTROL) is
+#: always fed.
 THINNED = (m.Feedback, m.Status)
 DROPPED = (m.Demand,)
-_KEEP, _THIN, _DROP = 0, 1, 2
+_KEEP, _THIN, _DROP, _SYNC = 0, 1, 2, 3
 
 
 class Stream:
@@ -161,6 +162,7 @@ class Sampler:
             except DecodeError:
                 fr = None
             kind = self._kind[cid] = (_THIN if isinstance(fr, THINNED)
+                                      else _SYNC if isinstance(fr, m.Sync)
                                       else _DROP if isinstance(fr, DROPPED) else _KEEP)
         return kind
 
@@ -202,6 +204,8 @@ class Sampler:
                 if kind == _DROP:
                     state.dropped += 1
                     continue
+                if kind == _SYNC:
+                    kind = _KEEP if state.waits_for_sync() else _THIN
                 if kind == _THIN:
                     cid, t = msg.arbitration_id, msg.timestamp
                     if t - thinned_at.get(cid, -1e300) < SERIES_STEP_S:

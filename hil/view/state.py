@@ -219,6 +219,10 @@ class ViewState:
             while series and series[0][0] < t_s - SERIES_WINDOW_S:
                 series.popleft()
 
+    def waits_for_sync(self) -> bool:
+        """A MOVE waits for the SYNC of its start counter (every SYNC must be fed)."""
+        return any(n.pending_move is not None for n in self.nodes.values())
+
     def _start_moves(self, t_s: float, counter: int | None) -> None:
         for node in self.nodes.values():
             pm = node.pending_move

@@ -66,10 +66,10 @@ class SdoTracker:
         elif ccs == sdo.CCS_INITIATE_UPLOAD:
             self._open[node] = SdoTransfer(node, "read", index, sub, t_s)
         elif ccs == sdo.CCS_DOWNLOAD_SEGMENT:
-            tr = self._open.get(node)
-            if tr is not None and tr.kind == "write":
-                tr.data += data[1:8 - sdo.unused_bytes(cmd)]
-                tr.last_segment = bool(cmd & sdo.LAST_SEGMENT_BIT)
+            seg = self._open.get(node)
+            if seg is not None and seg.kind == "write":
+                seg.data += data[1:8 - sdo.unused_bytes(cmd)]
+                seg.last_segment = bool(cmd & sdo.LAST_SEGMENT_BIT)
         elif ccs == sdo.CCS_ABORT:
             return self._aborted(t_s, node, index, sub, data)
         elif ccs in (sdo.CCS_BLOCK_UPLOAD, sdo.CCS_BLOCK_DOWNLOAD):

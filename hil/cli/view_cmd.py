@@ -24,7 +24,8 @@ def register(sub: Any) -> None:
         "402 state, EMCYs, bus load, the timing figures and the trace decoded against the EDS and "
         "the DBC. A run in this process: `hil run --view` or `hil rig --view`.")
     p.add_argument("--log", dest="log_path", required=True, metavar="FILE",
-                   help="the CAN log to replay (.log candump as `hil run --log` writes it, or .asc)")
+                   help="the CAN log to replay (.log candump as `hil run --log` writes it, or .asc); "
+                   "required, no default")
     lo, hi = SPEED_RANGE
     p.add_argument("--speed", type=bounded_float(lo, hi), default=1.0,
                    help=f"replay at this many times the log's pace, in [{lo:g}, {hi:g}] (default 1)")

@@ -17,6 +17,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "inject": ("inject_cmd", "inject a fault into a running `rig --control` (scenario fault kinds)"),
     "clear": ("clear_cmd", "end every fault injected into a running `rig --control`"),
     "state": ("state_cmd", "show a running `rig --control`'s injected faults and their times"),
+    "view": ("view_cmd", "live web view of a CAN log replayed (of a run: run --view, rig --view)"),
 }
 
 

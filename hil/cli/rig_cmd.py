@@ -7,12 +7,22 @@ import json
 import signal
 import sys
 import threading
+from collections.abc import Callable
 from typing import Any
+
+import can
 
 from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS
 from hil.buses import can_log, node_buses
 from hil.cli.commands import help_of
-from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
+from hil.cli.common import (
+    add_bus_args,
+    add_debug,
+    add_rig_args,
+    add_time_scale,
+    add_view_args,
+    log_file,
+)
 from hil.cli.validate import bounded_float, bounded_int, output_file
 from hil.physical import RigParams
 from hil.rig import Rig
@@ -25,6 +35,7 @@ from hil.rig_server import (
     RealTimeServer,
     serve_lockstep,
 )
+from hil.session import log_listeners
 from master.rtstats import RtStats
 from protocol.dictionary import PROFILES
 from protocol.errors import IcddrError
@@ -88,6 +99,10 @@ def register(sub: Any) -> None:
     p.add_argument("--control-host", default=DEFAULT_CONTROL_HOST, metavar="ADDR",
                    help=f"address the control interface binds to (default {DEFAULT_CONTROL_HOST}, "
                    "loopback only: anything else lets other machines inject faults)")
+    p.add_argument("--view", action="store_true",
+                   help="serve the live web view of the rig's bus (`hil view`) while it runs "
+                   "(default off)")
+    add_view_args(p)
     add_debug(p)
     p.set_defaults(func=run, parser=p)
 
@@ -99,10 +114,21 @@ def run(args: argparse.Namespace) -> int:
         for flag, value in (("--boot-ms", args.boot_ms), ("--transition-ms", args.transition_ms)):
             if value is not None:
                 args.parser.error(f"argument {flag}: only with --profile generic")
+    if not args.view:
+        return _run(args, None)
+    from hil.view.live import serving
+    with serving(f"hil rig on {args.interface}:{args.channel}", args.view_host, args.view_port,
+                 rate_hz=args.view_rate) as view:
+        code = _run(args, view.tap)
+        view.finish()
+        return code
+
+
+def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) -> int:
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
     with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2) as buses:
-        forward = log.on_message_received if log else None
+        forward = log_listeners(log, tap)
         if args.lockstep:
             rig = Rig(buses, params, seed=args.seed, log=forward, profile=args.profile,
                       boot_ms=args.boot_ms, transition_ms=args.transition_ms)

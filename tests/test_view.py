@@ -145,7 +145,9 @@ def test_state_of_a_session(session_frames: tuple[Path, _Frames, Path]) -> None:
         delay = n["sync_to_feedback_ms"]
         assert 0 < delay["max"] < 1.0
     assert snap["frames"] == len(frames) and snap["malformed"] == 0
-    assert any("SDO read 0x1000:00 Device type" in line for line in snap["sdo"]), snap["sdo"]
+    # the start-up's last reads: the PDO mappings read back (the identity reads before them have
+    # scrolled out of the bounded list by now)
+    assert any("SDO read 0x1A00:02 TPDO1 mapping parameter" in line for line in snap["sdo"]), snap["sdo"]
     assert snap["arm"] is not None
     t_end = frames[-1].timestamp
     window = [f for f in frames if f.timestamp >= t_end - 0.5]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 
-from axis_fw import batch, pdo, reactions, tasks
+from axis_fw import batch, pdo, reactions, stopping, tasks
 from axis_fw.board import Board
 from axis_fw.calibration import Calibrator
 from axis_fw.drive import Drive
@@ -61,7 +61,6 @@ class AxisFirmware:
             tuple(functools.partial(getattr(tasks, name), self) for name in group) for group in SLICE_TABLE
         )
         self._btable = batch.bound_table(self)  # the same, without Actuation (axis_fw.batch)
-        self.rx_errors: int = 0  #: malformed or unknown frames received (0x2005)
         self.mail = Mailboxes(node_id)
         self._bsteps = batch.bound_steps(self)
         self._power_up()
@@ -77,6 +76,10 @@ class AxisFirmware:
         self._cfg: tasks.CycleConfig
         write_factory_values(self.store, self.node_id)
         self.drive = Drive()
+        self.stop: stopping.BrakedStop | None = None  #: the braked stop running (axis_fw.stopping)
+        #: how long the last braked stop took to standstill [ticks]; -1 none yet
+        self.last_stop_ticks: int = -1
+        self.rx_errors = 0  #: malformed or unknown frames received (0x2005)
         self.nmt = NmtSlave()
         self.fault = FaultCode.NONE  #: the latched fault (0x2006)
         self.calibrated = False  #: RotOffset is known

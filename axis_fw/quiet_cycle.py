@@ -38,6 +38,7 @@ from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
 from axis_fw.compiled import njit, njit_inline
 from axis_fw.schedule import SLICE_TABLE
+from axis_fw.stopping import HALT_BIT
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
 from protocol.cia402 import DriveState, Mode
@@ -315,8 +316,9 @@ def _kind(fw: AxisFirmware) -> int:
     compiled cycle does not model: a controlled stop's hold, or a finished commissioning."""
     d = fw.drive
     st = d.state
-    if st is DriveState.QUICK_STOP_ACTIVE or st is DriveState.FAULT_REACTION_ACTIVE:
-        return -1
+    if (st is DriveState.QUICK_STOP_ACTIVE or st is DriveState.FAULT_REACTION_ACTIVE
+            or fw.stop is not None or d.controlword & HALT_BIT):
+        return -1  # a braked stop or a halt (axis_fw.stopping) runs on the Python path
     if st is not DriveState.OPERATION_ENABLED:
         return KIND_ZERO if fw._fixed_angle is None else -1
     mode = d.mode

@@ -6,11 +6,17 @@ follow the state.
 
 * Entering OPERATION ENABLED holds the present position (profile position), restarts the demand
   timeout (mode -1) and arms the heartbeat consumer.
-* Quick stop (T11), by controlword or because NMT left OPERATIONAL: with option code 2 (0x605A) a
-  calibrated axis holds its position with the local controller for 0x200A ms, then T12; with option
-  code 0, or uncalibrated, T12 at once (power stage off).
+* Quick stop (T11), by controlword or because NMT left OPERATIONAL: 0x605A 1 or 2 brakes to
+  standstill (``axis_fw.stopping``), then T12; 5 or 6 brakes and stays in QUICK STOP ACTIVE; 0 is
+  T12 at once (power stage off, the arm coasts).
+* Disable operation (T5, 0x605C), shutdown (T8) and disable voltage (T9, both 0x605B) from
+  OPERATION ENABLED: option code 1 brakes to standstill with the drive function on, then the
+  transition; 0 at once.
 * Fault (T13): master-heartbeat loss on a calibrated, enabled axis holds the position for 0x200A ms
-  (the controlled stop), then T14; every other fault brakes at once (all phases at 0 V) and T14.
+  (the controlled stop), then T14; every other fault is T14 at once: FAULT brakes (0x605E 1, 2:
+  the brake is the fault reaction, and it stays on until a fault reset); 0x605E 0 switches the
+  stage off instead (the arm coasts).
+* NMT reset node while the drive runs: brake to standstill, then the reset (whatever the options).
 * Fault reset (T15) only once the cause is gone (no external shutdown request).
 """
 
@@ -18,6 +24,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
+from axis_fw import stopping
 from protocol.cia402 import DriveState, Event, Mode, PowerStage, command_of
 from protocol.dictionary import Ix
 from protocol.faults import FaultCode, latches
@@ -42,6 +49,8 @@ def apply(fw: AxisFirmware, ev: Event) -> str | None:
         return None
     after = fw.drive.state
     fw.board.outputs_enabled = fw.drive.power is not PowerStage.OFF
+    if fw.drive.power is PowerStage.OFF:
+        fw.stop = None
     if after is S.OPERATION_ENABLED:
         fw.motion.hold(float(fw.position), fw.ij_coeffs())
         fw.cyclic.restart(fw.now)
@@ -50,6 +59,8 @@ def apply(fw: AxisFirmware, ev: Event) -> str | None:
         _quick_stop(fw)
     elif after is S.FAULT:
         fw.zero_outputs()
+        if not stopping.fault_reaction_brakes(fw):
+            fw.board.outputs_enabled = False  # 0x605E 0: the drive function is disabled
     if before in (S.OPERATION_ENABLED, S.QUICK_STOP_ACTIVE) and after is not S.OPERATION_ENABLED:
         fw.calibrator = None
         fw._fixed_angle = None
@@ -64,15 +75,54 @@ def controlword(fw: AxisFirmware, value: int) -> None:
     ev = command_of(value, prev)
     if ev is Event.FAULT_RESET and d.state is S.FAULT and fw.board.external_shutdown:
         ev = None  # the cause stands: the reset edge is spent, the fault stays
+    if d.state is S.OPERATION_ENABLED and ev is not None:
+        ev = _braked_transition(fw, ev)
     if ev is not None:
         before = d.state
         if apply(fw, ev) is not None and before is S.FAULT:
             _fault_reset(fw)
     # profile position: bit 4 rising edge starts a move to 0x607A in 0x2030 ms
     if (value & 0x10 and not prev & 0x10 and d.state is S.OPERATION_ENABLED
-            and d.mode is Mode.PROFILE_POSITION):
+            and d.mode is Mode.PROFILE_POSITION and fw.stop is None):
         st = fw.store
         fw.motion.start(int(st.get(Ix.TARGET_POSITION)), int(st.get(Ix.MOVE_DURATION)), fw.now)
+
+
+#: The transitions out of OPERATION ENABLED that brake first, and the option code that says so.
+_BRAKED: dict[Event, int] = {
+    Event.SWITCH_ON: Ix.DISABLE_OPERATION_OPTION,  # T5
+    Event.SHUTDOWN: Ix.SHUTDOWN_OPTION,  # T8
+    Event.DISABLE_VOLTAGE: Ix.SHUTDOWN_OPTION,  # T9
+}
+
+
+def _braked_transition(fw: AxisFirmware, ev: Event) -> Event | None:
+    """In OPERATION ENABLED: the event to apply now, or None when a braked stop takes it (T5, T8,
+    T9 with option code 1 wait for standstill; a running braked stop ignores all but quick stop)."""
+    if fw.stop is not None:
+        if ev is Event.QUICK_STOP and not fw.stop.final:
+            stopping.cancel(fw)
+            return ev
+        return None  # the stop goes on to its end
+    index = _BRAKED.get(ev)
+    if index is None or not stopping.transition_brakes(fw, index):
+        return ev
+    stopping.begin(fw, lambda: _after_braking(fw, ev))
+    return None
+
+
+def _after_braking(fw: AxisFirmware, ev: Event) -> None:
+    apply(fw, ev)
+
+
+def reset_node(fw: AxisFirmware) -> None:
+    """NMT RESET_NODE: at once when the drive function is off; else brake to standstill first."""
+    if not fw.drive.enabled:
+        fw._power_up()
+        return
+    stopping.begin(fw, fw._power_up, final=True)
+    if fw.drive.state is S.OPERATION_ENABLED:
+        apply(fw, Event.QUICK_STOP)
 
 
 def leave_operational(fw: AxisFirmware) -> None:
@@ -85,9 +135,11 @@ def hold_ticks(fw: AxisFirmware) -> int:
 
 
 def _quick_stop(fw: AxisFirmware) -> None:
-    if int(fw.store.get(Ix.QUICK_STOP_OPTION)) == 2 and fw.calibrated:
-        fw.motion.hold(float(fw.position), fw.ij_coeffs())
-        fw.drive.hold_until = fw.now + hold_ticks(fw)
+    if fw.stop is not None and fw.stop.final:
+        return  # an NMT reset's brake runs
+    if stopping.quick_stop_brakes(fw):
+        stopping.begin(fw, None if stopping.quick_stop_stays(fw)
+                       else lambda: _after_braking(fw, Event.QUICK_STOP_DONE))
     else:
         apply(fw, Event.QUICK_STOP_DONE)
 
@@ -107,11 +159,16 @@ def fault(fw: AxisFirmware, code: FaultCode, info: int) -> None:
     if d.state is S.FAULT_REACTION_ACTIVE:  # a second fault during a controlled stop: brake now
         apply(fw, Event.REACTION_DONE)
         return
+    final = fw.stop is not None and fw.stop.final
     apply(fw, Event.FAULT)
+    if final:
+        return  # an NMT reset's brake runs on (FAULT REACTION ACTIVE drives, FAULT brakes)
     if code is FaultCode.HEARTBEAT_LOST and was_enabled and fw.calibrated:
+        stopping.cancel(fw)
         fw.motion.hold(float(fw.position), fw.ij_coeffs())
         d.hold_until = fw.now + hold_ticks(fw)
-    else:
+    else:  # T14 at once: FAULT brakes (0x605E 1, 2: the brake is the reaction, and stays on)
+        stopping.cancel(fw)
         fw.zero_outputs()
         apply(fw, Event.REACTION_DONE)
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, NamedTuple
 
-from axis_fw import pdo, reactions
+from axis_fw import pdo, reactions, stopping
 from axis_fw.commutation import field_angle
 from axis_fw.commutation import phase_demands as commutate
 from axis_fw.sdo_server import SdoServer
@@ -165,7 +165,7 @@ def _on_nmt(fw: AxisFirmware, frame: m.Nmt) -> None:
     if cmd is None:
         return
     if cmd is NmtCommand.RESET_NODE:
-        fw._power_up()
+        reactions.reset_node(fw)
         return
     if was_operational and not fw.nmt.operational or cmd is NmtCommand.RESET_COMM:
         reactions.leave_operational(fw)
@@ -189,11 +189,14 @@ def application(fw: AxisFirmware) -> None:
     """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds."""
     d = fw.drive
     st = d.state
+    if fw.stop is not None:  # a braked stop (axis_fw.stopping)
+        stopping.step(fw)
+        return
     if st in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE):
         fw.demand_request = (fw.motion.update(fw.now, fw.position)
                                if reactions.reaction_step(fw) else 0)
         return
-    if st is not S.OPERATION_ENABLED:
+    if st is not S.OPERATION_ENABLED or stopping.halted(fw):
         fw.demand_request = 0
         return
     mode = d.mode

@@ -89,6 +89,10 @@ class Ix:
     CONTROLWORD = 0x6040
     STATUSWORD = 0x6041
     QUICK_STOP_OPTION = 0x605A
+    SHUTDOWN_OPTION = 0x605B
+    DISABLE_OPERATION_OPTION = 0x605C
+    HALT_OPTION = 0x605D
+    FAULT_REACTION_OPTION = 0x605E
     MODES = 0x6060
     MODES_DISPLAY = 0x6061
     POSITION = 0x6064
@@ -96,6 +100,7 @@ class Ix:
     FOLLOWING_TIMEOUT = 0x6066
     TARGET_POSITION = 0x607A
     SOFT_LIMITS = 0x607D
+    QUICK_STOP_DECELERATION = 0x6085
     FOLLOWING_ERROR = 0x60F4
     SUPPORTED_MODES = 0x6502
 
@@ -258,9 +263,28 @@ def _objects_without_pdo() -> list[Object]:
             pdo_mappable=True),
         var(Ix.CONTROLWORD, "Controlword", U16, RW, 0, "CiA 402 controlword", pdo_mappable=True),
         var(Ix.STATUSWORD, "Statusword", U16, RO, 0, "CiA 402 statusword", pdo_mappable=True),
+        # -- stops (CiA 402 option codes; every "slow down" is dynamic braking here: axis_fw.stopping)
         var(Ix.QUICK_STOP_OPTION, "Quick stop option code", I16, RW, 2,
-            "0: disable the drive function at once; 2: hold the position with the local controller "
-            "for the hold time (0x200A), then switch on disabled", allowed=(0, 2)),
+            "0: disable the drive function at once (the arm coasts); 1, 2: brake to standstill, then "
+            "switch on disabled; 5, 6: brake to standstill and stay in quick stop active",
+            allowed=(0, 1, 2, 5, 6)),
+        var(Ix.SHUTDOWN_OPTION, "Shutdown option code", I16, RW, 1,
+            "shutdown (T8) and disable voltage (T9) from operation enabled: 0 disable the drive "
+            "function at once; 1 brake to standstill, then the transition", allowed=(0, 1)),
+        var(Ix.DISABLE_OPERATION_OPTION, "Disable operation option code", I16, RW, 1,
+            "disable operation (T5): 0 disable the drive function at once; 1 brake to standstill, "
+            "then the transition", allowed=(0, 1)),
+        var(Ix.HALT_OPTION, "Halt option code", I16, RW, 1,
+            "controlword bit 8 in operation enabled: 1, 2 brake to standstill and stay there while "
+            "the bit is set", allowed=(1, 2)),
+        var(Ix.FAULT_REACTION_OPTION, "Fault reaction option code", I16, RW, 2,
+            "0: disable the drive function at once (the arm coasts, phases floating in FAULT); 1, 2: "
+            "brake to standstill, then FAULT (which keeps braking); heartbeat loss holds 0x200A ms "
+            "first", allowed=(0, 1, 2)),
+        var(Ix.QUICK_STOP_DECELERATION, "Quick stop deceleration", U32, RW, 250_000,
+            "the mean deceleration dynamic braking guarantees from the arm's top speed [counts/s^2]: "
+            "a braked stop from speed v reaches standstill within v / 0x6085 (plus the standstill "
+            "detection); read-only in effect: braking cannot be made gentler", minimum=1),
         var(Ix.MODES, "Modes of operation", I8, RW, 0,
             "0 no mode (0 V), 1 profile position (local IJ on a cycloid), -1 cyclic voltage demand "
             "(manufacturer), -2 RotOffset commissioning (manufacturer)", allowed=(-2, -1, 0, 1),

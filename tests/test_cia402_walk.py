@@ -115,6 +115,12 @@ def test_every_state_event_pair_follows_the_table(state: DriveState, event: Even
     if state is S.FAULT_REACTION_ACTIVE and event in CONTROLWORD:
         want = S.FAULT_REACTION_ACTIVE  # the reaction is not interrupted by commands
     got = observed(dut)
+    if state is S.OPERATION_ENABLED and want is not state and got == NAMES[state]:
+        # T5, T8, T9 with option code 1 (0x605B, 0x605C) brake to standstill first: the axis is
+        # still, so one standstill window (10 ms) and the transition follows
+        assert dut.stop is not None
+        dut.step(25 * MS)
+        got = observed(dut)
     if want in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE) and got != NAMES[want]:
         # a reaction that needs no hold (an uncontrolled fault, option code 0) or a hold that was
         # already running completes through the table's own "done" transition

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from axis_fw import reactions
+from axis_fw import reactions, stopping
 from protocol import messages as m
 from protocol.cia402 import DriveState, Mode
 from protocol.dictionary import AxisFlag, Ix
@@ -44,7 +44,8 @@ def statusword(fw: AxisFirmware) -> int:
     elif mode is Mode.COMMISSIONING:
         bit12 = fw.calibrated
         bit13 = fw.fault is FaultCode.CALIBRATION_FAILED
-    return d.statusword(fw.calibrated, mode is Mode.PROFILE_POSITION and fw.motion.done,
+    reached = stopping.standstill(fw) or mode is Mode.PROFILE_POSITION and fw.motion.done
+    return d.statusword(fw.calibrated, reached,
                         fw.demand_clipped or fw.limit_active, bit12, bit13)
 
 

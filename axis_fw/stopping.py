@@ -30,9 +30,12 @@ if TYPE_CHECKING:
 
 #: Standstill is judged over windows of this length [ticks] (10 ms)
 STANDSTILL_WINDOW_TICKS: int = TICK_HZ // 100
-#: ... as a filtered position that moved at most this much over one window [counts]
-#: (8 counts in 10 ms = 4.4 deg/s; above the filtered resolver noise of 3 noise bits)
-STANDSTILL_COUNTS: int = 8
+#: ... as a filtered position that moved at most this much over each window [counts]
+#: (3 counts in 10 ms = 1.6 deg/s; above the filtered resolver noise of 3 noise bits)
+STANDSTILL_COUNTS: int = 3
+#: ... in this many windows in a row (50 ms): a joint passing through zero speed (the elbow,
+#: pushed by the braking shoulder) is not at standstill
+STANDSTILL_WINDOWS: int = 5
 
 #: Controlword bit 8: halt (CiA 402).
 HALT_BIT: int = 0x0100
@@ -47,6 +50,7 @@ class BrakedStop:
     ref_position: int  #: position at the start of the present standstill window [counts]
     ref_tick: int  #: start of the present standstill window [ticks]
     still_at: int = -1  #: tick standstill was seen [ticks]; -1 not yet
+    still_windows: int = 0  #: windows in a row the position stayed within STANDSTILL_COUNTS
     #: an NMT reset node waits for this stop: no other stop replaces it
     final: bool = False
 
@@ -68,21 +72,30 @@ def cancel(fw: AxisFirmware) -> None:
 
 def at_standstill(stop: BrakedStop, now: int, position: int) -> bool:
     """Standstill detection: the filtered position moved at most :data:`STANDSTILL_COUNTS` over
-    one window of :data:`STANDSTILL_WINDOW_TICKS`; a new window starts when it moved more."""
+    each of :data:`STANDSTILL_WINDOWS` windows of :data:`STANDSTILL_WINDOW_TICKS` in a row."""
     if now - stop.ref_tick < STANDSTILL_WINDOW_TICKS:
         return False
     if abs(position - stop.ref_position) <= STANDSTILL_COUNTS:
-        return True
+        stop.still_windows += 1
+    else:
+        stop.still_windows = 0
     stop.ref_position, stop.ref_tick = position, now
-    return False
+    return stop.still_windows >= STANDSTILL_WINDOWS
 
 
 def step(fw: AxisFirmware) -> None:
-    """Application's work while a braked stop runs: demand 0; at standstill, what follows."""
+    """Application's work while a braked stop runs: demand 0; at standstill, what follows. A stop
+    that stays braked (``then`` None) keeps judging: it shows standstill (statusword bit 10) only
+    while the axis is still."""
     stop = fw.stop
     assert stop is not None
     fw.demand_request = 0
-    if stop.still_at >= 0 or not at_standstill(stop, fw.now, fw.position):
+    still = at_standstill(stop, fw.now, fw.position)
+    if not still:
+        if stop.still_windows == 0:
+            stop.still_at = -1
+        return
+    if stop.still_at >= 0:
         return
     stop.still_at = fw.now
     fw.last_stop_ticks = fw.now - stop.started
@@ -90,6 +103,12 @@ def step(fw: AxisFirmware) -> None:
     if then is not None:
         fw.stop = None
         then()
+
+
+def standstill(fw: AxisFirmware) -> bool:
+    """A braked stop runs and the axis is at standstill (CiA 402 statusword bit 10 in QUICK STOP
+    ACTIVE: "target reached", the drive is at rest)."""
+    return fw.stop is not None and fw.stop.still_at >= 0
 
 
 def halted(fw: AxisFirmware) -> bool:

@@ -2,8 +2,8 @@
 
 It discovers the axes (boot-up after NMT RESET_COMM, device type and protocol version over SDO),
 produces its heartbeat, configures the cycle period, drives each axis's CiA 402 state machine,
-runs the SYNC -> FEEDBACK -> DEMAND cycle, and always leaves the axes safe (drive function off,
-NMT PRE-OPERATIONAL) on exit, error or Ctrl-C.
+runs the SYNC -> FEEDBACK -> DEMAND cycle, and always leaves the axes safe (quick stop to
+standstill, then drive function off and NMT PRE-OPERATIONAL) on exit, error or Ctrl-C.
 
 All waiting goes through :meth:`Master.sleep_until`, which also sends the heartbeat when it is due
 and drains the bus; so one coroutine does everything, deterministically, whatever the clock. That
@@ -30,10 +30,10 @@ import canopen
 
 from master.clock import Clock
 from master.rtstats import RtStats
+from master.safe_stop import safe_stop
 from master.sdo_client import SdoClient
 from protocol import messages as m
 from protocol.cia402 import (
-    CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
     CW_SHUTDOWN,
     CW_SWITCH_ON,
@@ -403,12 +403,9 @@ class Master:
         await self.write(node, Ix.MODES, int(mode))
 
     async def safe_stop(self) -> None:
-        """Leave the axes safe: drive function off (disable voltage), then NMT PRE-OPERATIONAL."""
-        for nid in self.axes:
-            self.control(nid, CW_DISABLE_VOLTAGE)
-        await self.sleep(0.005)
-        self.nmt(NmtCommand.ENTER_PREOP)
-        await self.sleep(0.005)
+        """Leave the axes safe: quick stop, a bounded wait for standstill, then disable voltage
+        and NMT PRE-OPERATIONAL (``master.safe_stop``)."""
+        await safe_stop(self)
 
     # ------------------------------------------------------------------ the cycle
     @property

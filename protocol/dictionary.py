@@ -264,9 +264,10 @@ def _objects_without_pdo() -> list[Object]:
         var(Ix.CONTROLWORD, "Controlword", U16, RW, 0, "CiA 402 controlword", pdo_mappable=True),
         var(Ix.STATUSWORD, "Statusword", U16, RO, 0, "CiA 402 statusword", pdo_mappable=True),
         # -- stops (CiA 402 option codes; every "slow down" is dynamic braking here: axis_fw.stopping)
-        var(Ix.QUICK_STOP_OPTION, "Quick stop option code", I16, RW, 2,
+        var(Ix.QUICK_STOP_OPTION, "Quick stop option code", I16, RW, 6,
             "0: disable the drive function at once (the arm coasts); 1, 2: brake to standstill, then "
-            "switch on disabled; 5, 6: brake to standstill and stay in quick stop active",
+            "switch on disabled; 5, 6: brake to standstill and stay in quick stop active, braked "
+            "(statusword bit 10 at standstill), until disable voltage",
             allowed=(0, 1, 2, 5, 6)),
         var(Ix.SHUTDOWN_OPTION, "Shutdown option code", I16, RW, 1,
             "shutdown (T8) and disable voltage (T9) from operation enabled: 0 disable the drive "

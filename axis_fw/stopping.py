@@ -30,8 +30,9 @@ if TYPE_CHECKING:
 
 #: Standstill is judged over windows of this length [ticks] (10 ms)
 STANDSTILL_WINDOW_TICKS: int = TICK_HZ // 100
-#: ... as a filtered position that moved at most this much over each window [counts]
-#: (3 counts in 10 ms = 1.6 deg/s; above the filtered resolver noise of 3 noise bits)
+#: ... as a mean position (of the window's filtered positions, one per 1.5 kHz cycle: the mean
+#: of 15 is well below the resolver noise of 3 noise bits) that moved at most this much from the
+#: window before [counts] (3 counts in 10 ms = 1.6 deg/s)
 STANDSTILL_COUNTS: int = 3
 #: ... in this many windows in a row (50 ms): a joint passing through zero speed (the elbow,
 #: pushed by the braking shoulder) is not at standstill
@@ -51,6 +52,9 @@ class BrakedStop:
     ref_tick: int  #: start of the present standstill window [ticks]
     still_at: int = -1  #: tick standstill was seen [ticks]; -1 not yet
     still_windows: int = 0  #: windows in a row the position stayed within STANDSTILL_COUNTS
+    window_sum: int = 0  #: sum of the filtered positions of the present window [counts]
+    window_n: int = 0  #: how many
+    last_mean: float | None = None  #: the mean position of the window before [counts]
     #: an NMT reset node waits for this stop: no other stop replaces it
     final: bool = False
 
@@ -71,14 +75,21 @@ def cancel(fw: AxisFirmware) -> None:
 
 
 def at_standstill(stop: BrakedStop, now: int, position: int) -> bool:
-    """Standstill detection: the filtered position moved at most :data:`STANDSTILL_COUNTS` over
-    each of :data:`STANDSTILL_WINDOWS` windows of :data:`STANDSTILL_WINDOW_TICKS` in a row."""
+    """Standstill detection: the mean filtered position of a window of
+    :data:`STANDSTILL_WINDOW_TICKS` moved at most :data:`STANDSTILL_COUNTS` from the window
+    before's, for :data:`STANDSTILL_WINDOWS` windows in a row."""
+    stop.window_sum += position
+    stop.window_n += 1
     if now - stop.ref_tick < STANDSTILL_WINDOW_TICKS:
         return False
-    if abs(position - stop.ref_position) <= STANDSTILL_COUNTS:
+    mean = stop.window_sum / stop.window_n
+    last = stop.last_mean
+    if last is not None and abs(mean - last) <= STANDSTILL_COUNTS:
         stop.still_windows += 1
     else:
         stop.still_windows = 0
+    stop.last_mean = mean
+    stop.window_sum = stop.window_n = 0
     stop.ref_position, stop.ref_tick = position, now
     return stop.still_windows >= STANDSTILL_WINDOWS
 

@@ -45,6 +45,8 @@ def fresh() -> AxisFirmware:
     dut.board.rdc = board_rdc
     nmt(dut, 0x01)
     assert sdo_write(dut, 0x2000, 0, struct.pack("<H", 0)) == 0  # calibrated: holds are possible
+    # quick stop option 2: the quick stop ends by itself (T12) at standstill, as the table says
+    assert sdo_write(dut, 0x605A, 0, struct.pack("<h", 2)) == 0
     return dut
 
 
@@ -117,9 +119,9 @@ def test_every_state_event_pair_follows_the_table(state: DriveState, event: Even
     got = observed(dut)
     if state is S.OPERATION_ENABLED and want is not state and got == NAMES[state]:
         # T5, T8, T9 with option code 1 (0x605B, 0x605C) brake to standstill first: the axis is
-        # still, so one standstill window (10 ms) and the transition follows
+        # still, so five standstill windows (50 ms) and the transition follows
         assert dut.stop is not None
-        dut.step(25 * MS)
+        dut.step(80 * MS)
         got = observed(dut)
     if want in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE) and got != NAMES[want]:
         # a reaction that needs no hold (an uncontrolled fault, option code 0) or a hold that was

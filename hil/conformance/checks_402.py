@@ -41,6 +41,13 @@ PATH: dict[DriveState, tuple[int, ...]] = {
 }
 
 
+#: Transitions out of OPERATION ENABLED that brake to standstill first (0x605B, 0x605C = 1).
+BRAKED = frozenset({Event.SWITCH_ON, Event.SHUTDOWN, Event.DISABLE_VOLTAGE})
+#: The longest a braked stop of the arm at rest may take [s]: the standstill detection's five
+#: 10 ms windows (``axis_fw.stopping``) and a window of granularity, with margin.
+BRAKED_WAIT_S = 0.2
+
+
 async def _reach(ctx: Ctx, state: DriveState) -> str:
     """NMT START, RotOffset written, then the path to ``state`` (FAULT: a Dangerflag fault)."""
     await ctx.start()
@@ -69,6 +76,10 @@ def _transition_check(name: str, src: DriveState, ev: Event, dst: DriveState) ->
             return
         sw_before = await ctx.statusword()
         got = await ctx.control(CONTROLWORD[ev])
+        if src is S.OPERATION_ENABLED and ev in BRAKED and got == P402_NAME[src]:
+            # 0x605B / 0x605C = 1 (the defaults): the drive brakes to standstill first
+            await _time_to(ctx, P402_NAME[dst], BRAKED_WAIT_S)
+            got = await ctx.state()
         ctx.record(name, got == P402_NAME[dst], got, f"== {P402_NAME[dst]}",
                    f"{P402_NAME[src]} (statusword 0x{sw_before:04X}) + controlword "
                    f"0x{CONTROLWORD[ev]:04X} ({ev.name.lower()}), NMT OPERATIONAL")
@@ -140,24 +151,36 @@ async def _time_to(ctx: Ctx, state: str, timeout_s: float, step_s: float = 0.001
     return None
 
 
-@check("cia402.T12.quick_stop_done", "cia402.quick_stop_option_0", "cia402.leave_operational",
-       "cia402.start_does_not_cancel_stop")
+@check("cia402.T12.quick_stop_done", "cia402.quick_stop_option_6", "cia402.quick_stop_option_0",
+       "cia402.leave_operational", "cia402.start_does_not_cancel_stop")
 async def quick_stops(ctx: Ctx) -> None:
-    """Quick stop option 2 holds 0x200A ms then T12; option 0 is T11+T12 at once; an NMT command
-    leaving OPERATIONAL is a quick stop, and NMT START does not cancel it."""
+    """Quick stop option 2 brakes to standstill (five 10 ms windows at rest) then T12; option 6
+    (the default) brakes and stays in QUICK STOP ACTIVE with statusword bit 10 (at rest); option 0
+    is T11+T12 at once; an NMT command leaving OPERATIONAL is a quick stop, and NMT START does
+    not cancel it."""
     link = ctx.link
-    hold_s = 0.1
     sod = P402_NAME[S.SWITCH_ON_DISABLED]
-    await link.write(Ix.STOP_HOLD_MS, 0, int(hold_s * 1000))
+    qsa = P402_NAME[S.QUICK_STOP_ACTIVE]
+    await link.write(Ix.QUICK_STOP_OPTION, 0, 2)
     await ctx.enable(0)
     t0 = link.control(CW_QUICK_STOP)
-    t = await _time_to(ctx, sod, 2 * hold_s + 0.05)
-    lo, hi = hold_s, hold_s + 0.002 + ctx.tol.slack_s + 0.001
+    t = await _time_to(ctx, sod, BRAKED_WAIT_S)
+    lo, hi = 0.05, 0.05 + 0.01 + 0.002 + ctx.tol.slack_s + 0.001
     dt = None if t is None else t - t0
     ctx.record("cia402.T12.quick_stop_done", dt is not None and lo <= dt <= hi,
                None if dt is None else round(dt * 1e3, 3), f"in [{lo * 1e3:g}, {hi * 1e3:g}]",
-               "OPERATION ENABLED + quick stop (0x605A = 2, 0x200A = 100 ms): time to SWITCH ON "
-               "DISABLED, polled every 1 ms", "ms")
+               "OPERATION ENABLED at rest + quick stop (0x605A = 2): braked to standstill, time "
+               "to SWITCH ON DISABLED, polled every 1 ms", "ms")
+    await ctx.reset()
+    await ctx.enable(0)
+    link.control(CW_QUICK_STOP)
+    await link.sleep(BRAKED_WAIT_S)
+    sw = await ctx.statusword()
+    got = await ctx.state()
+    ok = got == qsa and bool(sw & Status.TARGET_REACHED)
+    ctx.record("cia402.quick_stop_option_6", ok, f"{got}, bit 10 {int(bool(sw & Status.TARGET_REACHED))}",
+               f"{qsa}, bit 10 1", f"quick stop with 0x605A = 6 (default), after {BRAKED_WAIT_S * 1e3:g} "
+               "ms at rest: still braked, standstill shown")
     await ctx.reset()
     await link.write(Ix.QUICK_STOP_OPTION, 0, 0)
     await ctx.enable(0)
@@ -165,26 +188,25 @@ async def quick_stops(ctx: Ctx) -> None:
     ctx.record("cia402.quick_stop_option_0", got == sod, got, f"== {sod}",
                f"quick stop with 0x605A = 0: T11 and T12 within {SETTLE_S * 1e3:g} ms")
     await ctx.reset()
-    await link.write(Ix.STOP_HOLD_MS, 0, int(hold_s * 1000))
+    await link.write(Ix.QUICK_STOP_OPTION, 0, 2)
     await ctx.enable(0)
     link.nmt(NmtCommand.ENTER_PREOP)
     await link.sleep(SETTLE_S)
     during = await ctx.state()
-    t = await _time_to(ctx, sod, 2 * hold_s + 0.05)
-    qsa = P402_NAME[S.QUICK_STOP_ACTIVE]
+    t = await _time_to(ctx, sod, BRAKED_WAIT_S)
     ctx.record("cia402.leave_operational", during == qsa and t is not None, f"{during}, then "
                f"{sod if t is not None else 'no end'}", f"{qsa}, then {sod}",
                "NMT ENTER_PREOP from OPERATION ENABLED (SPEC.md: a quick stop for the drive)")
     await ctx.reset()
-    await link.write(Ix.STOP_HOLD_MS, 0, int(hold_s * 1000))
+    await link.write(Ix.QUICK_STOP_OPTION, 0, 2)
     await ctx.enable(0)
     link.control(CW_QUICK_STOP)
     await link.sleep(SETTLE_S)
     link.nmt(NmtCommand.START)
-    await link.sleep(hold_s + 0.01)
+    await link.sleep(BRAKED_WAIT_S)
     got = await ctx.state()
     ctx.record("cia402.start_does_not_cancel_stop", got == sod, got, f"== {sod}",
-               "NMT START during a quick stop's hold: the stop still ends")
+               "NMT START during a quick stop's brake: the stop still ends")
 
 
 @check("cia402.mode_display", "cia402.statusword.remote", "cia402.statusword.calibrated")

@@ -18,6 +18,7 @@ from hil.conformance.context import (
 from hil.conformance.suite import check
 from protocol import messages as m
 from protocol.cia402 import CW_DISABLE_VOLTAGE, CW_SHUTDOWN, Mode, Status
+from hil.conformance.checks_402 import BRAKED_WAIT_S
 from protocol.dictionary import DICTIONARY, Ix
 from protocol.faults import FAULT_TABLE, FaultCode
 from protocol.ids import FunctionCode
@@ -327,7 +328,11 @@ async def malformed(ctx: Ctx) -> None:
                f"0x2005 increase after frames for node {other} (and no SDO response)")
     link.send_raw(0x300 + ctx.node, struct.pack("<H", CW_SHUTDOWN) + bytes(6))
     await link.sleep(SETTLE_S)
+    end = link.now() + BRAKED_WAIT_S  # 0x605B = 1: T8 follows a brake to standstill
     after = await ctx.state()
+    while after == "OPERATION ENABLED" and link.now() < end:
+        await link.sleep(0.005)
+        after = await ctx.state()
     ctx.record("malformed.longer_frame_accepted", after == "READY TO SWITCH ON", after,
                "== READY TO SWITCH ON", "CONTROL shutdown in 8 bytes from OPERATION ENABLED (T8)")
     _, fb, st = await _answer(ctx, 9)

@@ -141,7 +141,8 @@ def get_mode(fw: AxisFirmware) -> None:
         if isinstance(frame, m.Nmt):
             _on_nmt(fw, frame)
         elif isinstance(frame, m.Heartbeat):
-            fw.hb.seen(arrived)
+            if frame.state != NmtState.INITIALISING:  # a boot-up says nothing of being alive
+                fw.hb.seen(arrived)
         elif isinstance(frame, m.Control):
             if fw.nmt.operational:
                 pdo.on_control(fw, frame)

@@ -412,10 +412,14 @@ class Rig:
             self.frames_ignored += 1  # outside the 11-bit data-frame contract: filtered
             return
         can_id = msg.arbitration_id
-        if can_id in self._own_ids or can_id in TIME_GRANT_IDS:
-            return  # our own axes' frames (logged when sent), or the rig's time-grant exchange
+        if can_id in TIME_GRANT_IDS:
+            return  # the rig's time-grant exchange
+        if can_id in self._own_ids and can_id & 0x7F != self.node_ids[axis]:
+            return  # the other axis's own frame (logged when sent)
+        # a frame on this axis's own transmit id did not come from it (no bus hands a node its
+        # own frames back): someone else sends on it; the firmware counts and reports it
         data = bytes(msg.data)
-        if axis == 0 and self._log is not None:
+        if self._log is not None and (axis == 0 or can_id in self._own_ids):  # logged once
             self.frames_in += 1
             self._log(self._stamp(can_id, data))
         self._seq += 1

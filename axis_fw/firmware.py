@@ -17,7 +17,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 
-from axis_fw import batch, pdo, reactions, stopping, tasks
+from axis_fw import batch, bus_off, pdo, reactions, stopping, tasks
 from axis_fw.board import Board
 from axis_fw.calibration import Calibrator
 from axis_fw.drive import Drive
@@ -79,6 +79,8 @@ class AxisFirmware:
         self.stop: stopping.BrakedStop | None = None  #: the braked stop running (axis_fw.stopping)
         #: how long the last braked stop took to standstill [ticks]; -1 none yet
         self.last_stop_ticks: int = -1
+        self.bus_off = False  #: the CAN controller is bus-off (``axis_fw.bus_off``)
+        self.bus_offs = 0  #: bus-offs since power-up
         self.rx_errors = 0  #: malformed or unknown frames received (0x2005)
         self.nmt = NmtSlave()
         self.fault = FaultCode.NONE  #: the latched fault (0x2006)
@@ -162,6 +164,14 @@ class AxisFirmware:
     def fault_now(self, code: FaultCode, info: int) -> None:
         """A latching fault: CiA 402 T13, the fault reaction, EMCY (``axis_fw.reactions``)."""
         reactions.fault(self, code, info)
+
+    def on_bus_off(self) -> None:
+        """The CAN controller went bus-off (``axis_fw.bus_off``)."""
+        bus_off.on_bus_off(self)
+
+    def on_bus_recovered(self) -> None:
+        """The CAN controller is back (error active) after a bus-off."""
+        bus_off.on_recovered(self)
 
     def rx_error(self, code: FaultCode, info: int) -> None:
         self.rx_errors += 1

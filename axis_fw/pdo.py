@@ -44,7 +44,10 @@ def statusword(fw: AxisFirmware) -> int:
     elif mode is Mode.COMMISSIONING:
         bit12 = fw.calibrated
         bit13 = fw.fault is FaultCode.CALIBRATION_FAILED
-    reached = stopping.standstill(fw) or mode is Mode.PROFILE_POSITION and fw.motion.done
+    # bit 10: during a braked stop (quick stop, a braked transition) "at standstill" (CiA 402);
+    # else profile position's "target reached"
+    reached = (stopping.standstill(fw) if fw.stop is not None
+               else mode is Mode.PROFILE_POSITION and fw.motion.done)
     return d.statusword(fw.calibrated, reached,
                         fw.demand_clipped or fw.limit_active, bit12, bit13)
 

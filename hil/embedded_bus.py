@@ -42,7 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import can
 
-from hil.canbus import CanBusModel, TimeBase, Transmission
+from hil.canbus import CanBusModel, ErrorState, StateChange, TimeBase, Transmission
 from hil.canbus.records import BusEvent, NodeName
 
 if TYPE_CHECKING:
@@ -101,6 +101,7 @@ class EmbeddedBus:
         self._log = log
         self._rig: Rig | None = None
         self._axis_index: dict[NodeName, int] = {}
+        self._changes_seen = 0  #: the model's state changes handled (``_tell_bus_off``)
         #: by sender: the indexes in ``rig.firmwares`` of the axes that receive its frames
         self._receiving_axes: dict[NodeName, tuple[int, ...]] = {}
         self.endpoints: dict[NodeName, ModelBus] = {n: ModelBus(self, n, channel)
@@ -239,6 +240,9 @@ class EmbeddedBus:
         else:
             self.error_frames += 1
             done = ev.frame_seq is not None and not ev.retransmit  # one-shot: dropped
+        changes = self.model.state_changes
+        if len(changes) > self._changes_seen:
+            self._tell_bus_off(changes)
         q = self._fifo.get(ev.sender) if done else None
         if q:
             q.popleft()
@@ -264,14 +268,30 @@ class EmbeddedBus:
         rig = self._rig
         if rig is not None and not (tx.extended or tx.remote):
             fws = rig.firmwares
+            model = self.model
             for i in self._axes_receiving(sender):
-                fws[i].on_frame(tx.can_id, tx.data)
+                if not model.is_bus_off(rig.node_ids[i]):  # a bus-off node receives nothing
+                    fws[i].on_frame(tx.can_id, tx.data)
             if not to_master:
                 rig.frames_in += 1
         elif rig is not None:
             rig.frames_ignored += 1  # remote or 29-bit: filtered before the firmware
         if msg is not None and to_master:
             self.endpoints[MASTER].inbox.append(msg)
+
+    def _tell_bus_off(self, changes: list[StateChange]) -> None:
+        """An axis's controller went bus-off or recovered: its firmware learns it (as a real
+        controller's status interrupt tells it), ``axis_fw.bus_off``."""
+        rig = self._rig
+        for sc in changes[self._changes_seen:]:
+            i = self._axis_index.get(sc.node)
+            if rig is None or i is None:
+                continue
+            if sc.new is ErrorState.BUS_OFF:
+                rig.firmwares[i].on_bus_off()
+            elif sc.old is ErrorState.BUS_OFF:
+                rig.firmwares[i].on_bus_recovered()
+        self._changes_seen = len(changes)
 
     def _axes_receiving(self, sender: NodeName) -> tuple[int, ...]:
         """The indexes in ``rig.firmwares`` of the axes that receive ``sender``'s frames (all but

@@ -37,24 +37,34 @@ from protocol.timing import SLICES_PER_CYCLE, TICK_HZ
 
 #: How long the arm is watched after the trigger [s].
 WATCH_S: float = 2.0
-#: A joint slower than this is at standstill [deg/s].
-STANDSTILL_DEG_S: float = 1.0
+#: A joint that stays slower than this to the end of the watch is at standstill [deg/s] (the
+#: firmware's own detection, ``axis_fw.stopping``, stops judging at about 1.6 deg/s).
+STANDSTILL_DEG_S: float = 2.0
 
-#: trigger -> (what fires it, the objects that set its reaction)
-TRIGGERS: dict[str, str] = {
-    "safe_stop": "the master's safe stop (quick stop, wait for standstill, disable): 0x605A",
-    "disable_operation": "controlword disable operation (T5): 0x605C",
-    "shutdown": "controlword shutdown (T8): 0x605B",
-    "disable_voltage": "controlword disable voltage (T9): 0x605B",
-    "quick_stop": "controlword quick stop (T11, T12): 0x605A",
-    "heartbeat_loss": "master heartbeat lost (0x1016): hold 0x200A, then FAULT brakes: 0x605E",
-    "demand_loss": "DEMAND lost on axis 1 (three periods of 0x1006): FAULT brakes: 0x605E; "
-                   "axis 2 by the master's safe stop",
-    "bus_off": "axis 2 bus-off for 300 ms: FAULT brakes: 0x605E; axis 1 by the safe stop",
-    "nmt_stop": "NMT stop: quick stop, 0x605A",
-    "nmt_reset_comm": "NMT reset communication: quick stop, 0x605A",
-    "nmt_reset_node": "NMT reset node: brake to standstill, then the reset",
-    "power_on_reset": "a power-on reset of axis 1 (nothing can brake); axis 2 by the safe stop",
+#: trigger -> (the reaction, the objects that set it)
+TRIGGERS: dict[str, tuple[str, str]] = {
+    "safe_stop": ("the master's safe stop: quick stop, wait (at most 2 s) until both axes show "
+                  "standstill (bit 10), then disable voltage", "0x605A (6)"),
+    "disable_operation": ("controlword disable operation: brake to standstill, then T5 (off)",
+                          "0x605C (1)"),
+    "shutdown": ("controlword shutdown: brake to standstill, then T8 (off)", "0x605B (1)"),
+    "disable_voltage": ("controlword disable voltage: brake to standstill, then T9 (off)",
+                        "0x605B (1)"),
+    "quick_stop": ("controlword quick stop: T11, brake to standstill, stay braked (bit 10 at "
+                   "standstill) until disable voltage", "0x605A (6)"),
+    "heartbeat_loss": ("master heartbeat lost: FAULT REACTION ACTIVE holds the position for "
+                       "0x200A, then FAULT brakes", "0x1016, 0x200A (500 ms), 0x605E (2)"),
+    "demand_loss": ("DEMAND lost on axis 1: DEMAND_TIMEOUT, FAULT brakes; axis 2 by the master's "
+                    "safe stop", "0x1006, 0x605E (2); 0x605A (6)"),
+    "bus_off": ("axis 2 bus-off for 300 ms: the master ends the run; safe stop", "0x605A (6)"),
+    "nmt_stop": ("NMT stop: a quick stop, braked until disable voltage (SDO 0x6040)",
+                 "0x605A (6)"),
+    "nmt_reset_comm": ("NMT reset communication: a quick stop, braked", "0x605A (6)"),
+    "nmt_reset_node": ("NMT reset node: brake to standstill, then the reset (off)",
+                       "none (always)"),
+    "power_on_reset": ("a power-on reset of axis 1: nothing can brake it (the stage is off at "
+                       "once; the run counts the contacts); axis 2 by the master's safe stop",
+                       "-"),
 }
 
 
@@ -65,7 +75,8 @@ class StopRun:
     trigger: str
     movement: str
     speed_deg_s: tuple[float, float]  #: joint speeds at the trigger [deg/s]
-    standstill_s: tuple[float | None, float | None]  #: trigger to standstill per axis [s]
+    #: trigger to standstill per axis, the speed below STANDSTILL_DEG_S from then on [s]
+    standstill_s: tuple[float | None, float | None]
     off_s: tuple[float | None, float | None]  #: trigger to outputs off per axis (None: never) [s]
     speed_at_off_deg_s: tuple[float, float]  #: joint speed when the outputs went off [deg/s]
     contacts: int  #: hard-stop contacts in the watch after the trigger
@@ -176,7 +187,12 @@ def _measure(trigger: str, movement: str, trace: Sequence[tuple[float, float, fl
     off: list[float | None] = []
     at_off: list[float] = []
     for axis in (0, 1):
-        still.append(next((t for t, *w, _a, _b in trace if abs(w[axis]) < STANDSTILL_DEG_S), None))
+        moving = [t for t, *w, _a, _b in trace if abs(w[axis]) >= STANDSTILL_DEG_S]
+        if not moving:
+            still.append(0.0)
+        else:
+            after = [t for t, *_w in trace if t > moving[-1]]
+            still.append(after[0] if after else None)  # None: still moving at the end
         row = next((r for r in trace if r[3 + axis]), None)
         off.append(None if row is None else row[0])
         at_off.append(0.0 if row is None else abs(row[1 + axis]))
@@ -188,21 +204,56 @@ def _fmt(t: float | None) -> str:
     return "-" if t is None else f"{t * 1000:.0f}"
 
 
+def _worst(values: Sequence[float | None]) -> float | None:
+    """The largest of the times, None (never within the watch) being the worst."""
+    return None if any(v is None for v in values) else max(v for v in values if v is not None)
+
+
+def spec_rows(runs: Sequence[StopRun]) -> list[str]:
+    """SPEC.md's stop table: per trigger the reaction, the objects that set it, and over the
+    movements run the longest time to standstill and to outputs off of either axis, and the
+    contacts."""
+    rows = ["| Trigger | Reaction | Set by (default) | To standstill [ms] | To outputs off [ms] "
+            "| Contacts |", "|---|---|---|---|---|---|"]
+    for trig, (reaction, objects) in TRIGGERS.items():
+        mine = [r for r in runs if r.trigger == trig]
+        if not mine:
+            continue
+        still = _worst([t for r in mine for t in r.standstill_s])
+        offs = [t for r in mine for t in r.off_s if t is not None]
+        off = max(offs) if offs else None
+        rows.append(f"| {trig} | {reaction} | {objects} | {_fmt(still)} | "
+                    f"{_fmt(off) if off is not None else 'braked'} | "
+                    f"{sum(r.contacts for r in mine)} |")
+    return rows
+
+
+def run_all(triggers: Sequence[str] = tuple(TRIGGERS),
+            movements: Sequence[str] = ("I", "II", "III", "IV")) -> list[StopRun]:
+    return [run_stop(t, mv) for t in triggers for mv in movements]
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m hil.stops", description=__doc__.split("\n")[0])
     ap.add_argument("--movements", default="I,II,III,IV")
     ap.add_argument("--triggers", default=",".join(TRIGGERS))
+    ap.add_argument("--runs", action="store_true", help="one row per run, not SPEC.md's table")
     a = ap.parse_args(argv)
+    bad = [t for t in a.triggers.split(",") if t not in TRIGGERS]
+    if bad:
+        ap.error(f"--triggers: unknown {', '.join(bad)}; accepted: {', '.join(TRIGGERS)}")
+    runs = run_all(a.triggers.split(","), a.movements.split(","))
+    if not a.runs:
+        print("\n".join(spec_rows(runs)))
+        return 0
     print("| Trigger | Movement | Speed at trigger [deg/s] | To standstill [ms] | To outputs off [ms] "
           "| Speed at off [deg/s] | Contacts |")
     print("|---|---|---|---|---|---|---|")
-    for trig in a.triggers.split(","):
-        for mv in a.movements.split(","):
-            r = run_stop(trig, mv)
-            print(f"| {trig} | {mv} | {r.speed_deg_s[0]:.0f}, {r.speed_deg_s[1]:.0f} "
-                  f"| {_fmt(r.standstill_s[0])}, {_fmt(r.standstill_s[1])} "
-                  f"| {_fmt(r.off_s[0])}, {_fmt(r.off_s[1])} "
-                  f"| {r.speed_at_off_deg_s[0]:.1f}, {r.speed_at_off_deg_s[1]:.1f} | {r.contacts} |")
+    for r in runs:
+        print(f"| {r.trigger} | {r.movement} | {r.speed_deg_s[0]:.0f}, {r.speed_deg_s[1]:.0f} "
+              f"| {_fmt(r.standstill_s[0])}, {_fmt(r.standstill_s[1])} "
+              f"| {_fmt(r.off_s[0])}, {_fmt(r.off_s[1])} "
+              f"| {r.speed_at_off_deg_s[0]:.1f}, {r.speed_at_off_deg_s[1]:.1f} | {r.contacts} |")
     return 0
 
 

@@ -62,6 +62,7 @@ class Ix:
     CONSUMER_HEARTBEAT = 0x1016
     PRODUCER_HEARTBEAT = 0x1017
     IDENTITY = 0x1018
+    ERROR_BEHAVIOUR = 0x1029
     SYNC_OVERFLOW = 0x1019
     RPDO_COMM = 0x1400
     RPDO_MAP = 0x1600
@@ -213,6 +214,11 @@ def _objects_without_pdo() -> list[Object]:
             sub(Ix.IDENTITY, 3, "Revision number", U32, RO,
                 (PROTOCOL_VERSION[0] << 16) | PROTOCOL_VERSION[1], "protocol major << 16 | minor"),
             sub(Ix.IDENTITY, 4, "Serial number", U32, RO, NodeIdPlus(0x1991_0000))]),
+        record(Ix.ERROR_BEHAVIOUR, "Error behaviour", [
+            sub(Ix.ERROR_BEHAVIOUR, 1, "Communication error", U8, RW, 0,
+                "the NMT state after the node's own bus-off: 0 PRE-OPERATIONAL (if it was "
+                "OPERATIONAL), 1 no change, 2 STOPPED; the drive faults (BUS_OFF) either way and "
+                "reacts by 0x605E", allowed=(0, 1, 2))], object_type=ObjectType.ARRAY),
         var(Ix.SYNC_OVERFLOW, "Synchronous counter overflow value", U8, RW, 240,
             "0: SYNC without counter (the node counts 1..240 itself); 2..240: SYNC carries a counter",
             allowed=(0, *range(2, 241))),
@@ -282,10 +288,11 @@ def _objects_without_pdo() -> list[Object]:
             "0: disable the drive function at once (the arm coasts, phases floating in FAULT); 1, 2: "
             "brake to standstill, then FAULT (which keeps braking); heartbeat loss holds 0x200A ms "
             "first", allowed=(0, 1, 2)),
-        var(Ix.QUICK_STOP_DECELERATION, "Quick stop deceleration", U32, RW, 250_000,
-            "the mean deceleration dynamic braking guarantees from the arm's top speed [counts/s^2]: "
-            "a braked stop from speed v reaches standstill within v / 0x6085 (plus the standstill "
-            "detection); read-only in effect: braking cannot be made gentler", minimum=1),
+        var(Ix.QUICK_STOP_DECELERATION, "Quick stop deceleration", U32, RW, 25_000,
+            "the mean deceleration [counts/s^2] dynamic braking reaches from the movements' peak "
+            "speeds (250-410 deg/s: 140-320 deg/s^2 measured, hil/stops.py): a braked stop from "
+            "there is at standstill within v / 0x6085; braking cannot be made gentler or harder, "
+            "so the value states the drive's guarantee", minimum=1),
         var(Ix.MODES, "Modes of operation", I8, RW, 0,
             "0 no mode (0 V), 1 profile position (local IJ on a cycloid), -1 cyclic voltage demand "
             "(manufacturer), -2 RotOffset commissioning (manufacturer)", allowed=(-2, -1, 0, 1),

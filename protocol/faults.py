@@ -22,6 +22,7 @@ class FaultCode(enum.IntEnum):
     CALIBRATION_FAILED = 8  #: RotOffset commissioning did not settle
     RX_OVERFLOW = 9  #: (warning, no latch) the receive mailbox overflowed
     FOLLOWING_ERROR = 10  #: profile position: |target - position| beyond 0x6065 for 0x6066 ms
+    BUS_OFF = 11  #: the node's own CAN controller went bus-off (reported after the recovery)
 
 
 #: (CiA 301 emergency error code, error register, latches?) per fault.
@@ -37,6 +38,7 @@ FAULT_TABLE: dict[FaultCode, tuple[int, int, bool, str]] = {
     FaultCode.CALIBRATION_FAILED: (0xFF03, 0x81, True, "RotOffset commissioning failed"),
     FaultCode.RX_OVERFLOW: (0x8110, 0x11, False, "CAN overrun (receive mailbox)"),
     FaultCode.FOLLOWING_ERROR: (0x8611, 0x21, True, "following error"),
+    FaultCode.BUS_OFF: (0x8140, 0x11, True, "recovered from bus off"),
 }
 
 

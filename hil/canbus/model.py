@@ -290,6 +290,10 @@ class CanBusModel:
         return NodeStatus(n.name, n.counters.state, n.counters.tec, n.counters.rec, len(n.pending),
                           n.boff_seen if n.counters.state is ErrorState.BUS_OFF else 0, n.sent, n.received)
 
+    def is_bus_off(self, node: NodeName) -> bool:
+        """``node`` is bus-off now: it takes part in no frame, it receives none."""
+        return node in self._bus_off
+
     def counters(self) -> BusCounters:
         """Cumulative frame, error-frame and busy-bit counters."""
         return BusCounters(self._frames, self._error_frames, self._frame_busy, self._error_busy,

@@ -27,7 +27,8 @@ def _run(bus_off: bool) -> tuple[Rig, list[can.Message]]:
         rig.run_for(0.05)
         assert rig.firmwares[1].nmt.state is NmtState.OPERATIONAL
         log.clear()
-        if bus_off:
+        if bus_off:  # the model's clock to the rig's first (it keeps the time of its last event)
+            bus.model.run_until(bus.model.timebase.tick_to_bits_floor(rig.now))
             bus.model.force_bus_off(2)
         bus.master_bus.send(can.Message(arbitration_id=0x602, data=READ_STATUSWORD,
                                         is_extended_id=False))

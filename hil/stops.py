@@ -56,7 +56,8 @@ TRIGGERS: dict[str, tuple[str, str]] = {
                        "0x200A, then FAULT brakes", "0x1016, 0x200A (500 ms), 0x605E (2)"),
     "demand_loss": ("DEMAND lost on axis 1: DEMAND_TIMEOUT, FAULT brakes; axis 2 by the master's "
                     "safe stop", "0x1006, 0x605E (2); 0x605A (6)"),
-    "bus_off": ("axis 2 bus-off for 300 ms: the master ends the run; safe stop", "0x605A (6)"),
+    "bus_off": ("axis 2 bus-off for 300 ms: fault BUS_OFF, FAULT brakes (EMCY after recovery); "
+                "axis 1 by the master's safe stop", "0x605E (2), 0x1029:01 (0); 0x605A (6)"),
     "nmt_stop": ("NMT stop: a quick stop, braked until disable voltage (SDO 0x6040)",
                  "0x605A (6)"),
     "nmt_reset_comm": ("NMT reset communication: a quick stop, braked", "0x605A (6)"),

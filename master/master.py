@@ -29,6 +29,7 @@ import can
 import canopen
 
 from master.clock import Clock
+from master.keepalive import CycleKeeper
 from master.rtstats import RtStats
 from master.safe_stop import safe_stop
 from master.sdo_client import SdoClient
@@ -154,6 +155,8 @@ class Master:
         #: per CAN id, the last payload received and its frame (:meth:`_decoded`)
         self._last_rx: dict[int, tuple[bytes, m.Frame]] = {}
         #: what :meth:`_dispatch` does with each kind of frame from an axis
+        #: SYNC and DEMAND kept flowing while an SDO transfer waits (``master.keepalive``)
+        self.keeper = CycleKeeper(self)
         self._handlers: dict[type, Callable[[RemoteAxis, Any], None]] = {
             m.SdoFrame: self._on_sdo, m.Heartbeat: self._on_heartbeat, m.Feedback: self._on_feedback,
             m.Status: self._on_status, m.Emcy: self._on_emcy}
@@ -304,11 +307,16 @@ class Master:
                 self.send_raw(*self._heartbeat_raw)
                 self._next_hb = now + self.heartbeat_s
             wake = t_s if t_s <= self._next_hb else self._next_hb
+            keep = self.keeper.due()
+            if keep is not None and keep < wake:
+                wake = max(keep, now)
             if self._rx is not None:
                 await self._receive_until(wake)
             elif wake > now:
                 await clock.sleep_until(wake)
             self.drain()
+            if keep is not None:
+                self.keeper.act(clock.now())
             if clock.now() >= t_s - 1e-12:
                 return
 
@@ -337,14 +345,18 @@ class Master:
         """Run an SDO transfer; one that times out (a request or response lost on the bus) is
         tried again up to :attr:`sdo_retries` times, a server abort never."""
         attempt = 0
-        while True:
-            try:
-                return await transfer()
-            except SdoTimeoutError:
-                if attempt >= self.sdo_retries:
-                    raise
-                attempt += 1
-                self.sdo_retried += 1
+        self.keeper.sdo_since = self.clock.now()
+        try:
+            while True:
+                try:
+                    return await transfer()
+                except SdoTimeoutError:
+                    if attempt >= self.sdo_retries:
+                        raise
+                    attempt += 1
+                    self.sdo_retried += 1
+        finally:
+            self.keeper.sdo_since = None
 
     # ------------------------------------------------------------------ NMT and discovery
     def nmt(self, command: NmtCommand, node: int = 0) -> None:
@@ -354,6 +366,7 @@ class Master:
         """NMT RESET_COMM to all; every axis must boot up, be a CiA 402 drive and speak our
         protocol major (0x1018:03); then the cycle period (0x1006) is written."""
         self.operating = False
+        self.keeper.cyclic.clear()
         for ax in self.axes.values():
             ax.booted = False
         self.nmt(NmtCommand.RESET_COMM)
@@ -401,6 +414,18 @@ class Master:
 
     async def set_mode(self, node: int, mode: Mode) -> None:
         await self.write(node, Ix.MODES, int(mode))
+        if mode is Mode.CYCLIC_VOLTAGE:
+            self.keeper.cyclic.add(node)
+        else:
+            self.keeper.cyclic.discard(node)
+
+    def keepalive_sync(self) -> int:
+        """A SYNC now, outside :meth:`sync` (``master.keepalive``); returns its counter."""
+        counter = self.next_counter
+        self._sync_counter = counter
+        self.sync_time_s = self.clock.now()
+        self._send_sync(counter)
+        return counter
 
     async def safe_stop(self) -> None:
         """Leave the axes safe: quick stop, a bounded wait for standstill, then disable voltage

@@ -38,6 +38,7 @@ STILL_COUNTS: int = 3
 async def safe_stop(mst: Master, wait_s: float = SAFE_STOP_WAIT_S) -> dict[int, DriveState | None]:
     """Quick stop, wait (bounded) until no axis is still braking, disable voltage, NMT
     PRE-OPERATIONAL. Returns the drive state each axis was last seen in before the disable."""
+    mst.keeper.cyclic.clear()  # the drives stop: no cycle to keep alive
     for nid in mst.axes:
         mst.control(nid, CW_QUICK_STOP)
     deadline = mst.clock.now() + wait_s

@@ -89,8 +89,19 @@ FIGURES: dict[str, str] = {
     "axis_faults": "latching faults the axes reported by EMCY (names, comma-separated)",
     "zero_v_after_s": "fault onset to every axis at 0 V for good [s] (inf: never)",
     "zero_v_after_hb_s": "last master heartbeat to every axis at 0 V for good [s] (inf: never)",
-    "axes_safe_at_end": "every axis at 0 V at the end",
+    "axes_safe_at_end": "every axis braked (all phases at one duty), or floating with its joint "
+                        "at rest (below 2 deg/s), at the end of the watch",
+    "hard_stop_contacts": "hard-stop contacts of the arm over the run and the watch after it "
+                          "(expected 0 unless the scenario says why: contacts_why)",
+    "watch_s": "how long the arm was watched after the fault's onset [s] (at least 2 s, then "
+               "until it is at rest)",
 }
+#: The watch after the fault's onset: at least this long [s] ...
+WATCH_MIN_S: float = 2.0
+#: ... then until every joint is below this speed [deg/s] ...
+REST_DEG_S: float = 2.0
+#: ... or this long at most [s].
+WATCH_MAX_S: float = 6.0
 _SUFFIXES = ("_min", "_max", "_contains")
 _LOAD_WINDOW_TICKS = TICK_HZ // 100
 
@@ -112,6 +123,8 @@ class Scenario:
     max_missed_feedback: int = 1
     faults: tuple[Fault, ...] = ()
     expect: tuple[tuple[str, Any], ...] = ()
+    #: why the scenario expects hard-stop contacts ("" : it expects none)
+    contacts_why: str = ""
 
 
 # ------------------------------------------------------------------ loading
@@ -141,7 +154,7 @@ def _need(cond: bool, where: str, msg: str) -> None:
 
 
 def parse(doc: dict[str, Any], where: str = "<scenario>") -> Scenario:
-    known_top = {"name", "summary", "seed", "run", "fault", "expect"}
+    known_top = {"name", "summary", "seed", "run", "fault", "expect", "contacts_why"}
     extra = set(doc) - known_top
     _need(not extra, where, f"unknown key(s) {sorted(extra)}; accepted: {sorted(known_top)}")
     _need(isinstance(doc.get("name"), str), where, "'name' (a string) is required")
@@ -178,9 +191,14 @@ def parse(doc: dict[str, Any], where: str = "<scenario>") -> Scenario:
         base = next((k[:-len(s)] for s in _SUFFIXES if k.endswith(s) and k[:-len(s)] in FIGURES), k)
         _need(base in FIGURES, where, f"[expect] {k!r} names no figure; figures: {', '.join(FIGURES)}")
         expect.append((k, v))
+    why = doc.get("contacts_why", "")
+    _need(isinstance(why, str), where, "'contacts_why' must be a string")
+    _need(bool(why) == any(k.startswith("hard_stop_contacts") for k, _ in expect), where,
+          "a scenario expects hard-stop contacts ([expect] hard_stop_contacts...) exactly when it "
+          "says why (contacts_why = \"...\"); without both it expects 0")
     return Scenario(doc["name"], doc.get("summary", ""), where, int(doc.get("seed", 0)), job, mv,
                     float(run.get("after_s", 1.0)), int(run.get("noise_bits", 3)),
-                    int(run.get("max_missed_feedback", 1)), tuple(faults), tuple(expect))
+                    int(run.get("max_missed_feedback", 1)), tuple(faults), tuple(expect), why)
 
 
 # ------------------------------------------------------------------ running
@@ -209,6 +227,8 @@ class _Watch:
     t_end: int = 0
     #: per position sample the experiment took: did some axis's FEEDBACK stand in for a lost one
     stand_in: list[bool] = field(default_factory=list)
+    watched_s: float = 0.0  #: the watch after the onset [s] (``_watch_arm``)
+    watching: bool = False  #: the master's job and after_s are over: only the arm is watched
 
 
 def run(sc: Scenario, log_path: str | None = None, with_faults: bool = True,
@@ -240,6 +260,8 @@ def run_with_result(sc: Scenario, log_path: str | None = None, with_faults: bool
             outcome = asyncio.run(_main(mst, rig, bus, inj, movement, sc, watch))
             watch.t_end = rig.now
             rig.advance_to(rig.now + int(round(sc.after_s * TICK_HZ)))
+            watch.watching = True  # the master is gone: its heartbeat's loss is no finding
+            watch.watched_s = _watch_arm(rig, inj, watch)
             return _figures(outcome, rig, bus, mst, inj, watch), outcome[1]
         finally:
             bus.shutdown()
@@ -275,6 +297,37 @@ async def _main(mst: Master, rig: Rig, bus: EmbeddedBus, inj: Injector, mv: Any,
             await mst.safe_stop()
     except IcddrError as exc:
         return str(exc), None
+
+
+def _at_rest(rig: Rig) -> bool:
+    x = rig.plant.state.x
+    return max(abs(float(x[2])), abs(float(x[3]))) < math.radians(REST_DEG_S)
+
+
+def _watch_arm(rig: Rig, inj: Injector, watch: _Watch) -> float:
+    """Run the rig on until :data:`WATCH_MIN_S` after the fault's onset (the movement's start
+    without one), then on until the arm is at rest, at most :data:`WATCH_MAX_S`; returns how long
+    it was watched after the onset [s]."""
+    c = inj.counters
+    onset = c.onset_tick if c.onset_tick is not None else watch.t0
+    rig.advance_to(max(rig.now, onset + int(round(WATCH_MIN_S * TICK_HZ))))
+    end = onset + int(round(WATCH_MAX_S * TICK_HZ))
+    while not _at_rest(rig) and rig.now < end:
+        rig.advance_to(min(end, rig.now + SLICES_PER_CYCLE * 15))  # 10 ms
+    return (rig.now - onset) / TICK_HZ
+
+
+def _safe(rig: Rig) -> bool:
+    """Every axis braked (all phases at one duty), or floating with its joint at rest."""
+    x = rig.plant.state.x
+    rest = math.radians(REST_DEG_S)
+    for i, fw in enumerate(rig.firmwares):
+        d = fw.board.duties()
+        if d is None and abs(float(x[2 + i])) >= rest:
+            return False
+        if d is not None and not d[0] == d[1] == d[2]:
+            return False
+    return True
 
 
 def _watch_stand_ins(exp: Experiment, mst: Master, watch: _Watch) -> None:
@@ -318,7 +371,8 @@ def _recorder(watch: _Watch, bus: EmbeddedBus) -> Callable[[BusEvent], None]:
                 watch.last_hb = ev.delivery_tick
             if watch.t0 and bus.last_queueing_bits > watch.latency_bits:
                 watch.latency_bits = bus.last_queueing_bits
-        elif 0x081 <= ev.can_id <= 0x0FF and len(ev.data) >= 4 and ev.data[3] not in (0, 6, 9):
+        elif (0x081 <= ev.can_id <= 0x0FF and len(ev.data) >= 4 and ev.data[3] not in (0, 6, 9)
+              and not watch.watching):
             try:
                 watch.emcy_faults.add(FaultCode(ev.data[3]).name)
             except ValueError:
@@ -333,7 +387,7 @@ def _figures(outcome: tuple[str, MovementResult | None], rig: Rig, bus: Embedded
     m = bus.model
     onset = c.onset_tick if c.onset_tick is not None else watch.t0
     hot = max(watch.last_hot)
-    safe = all(_zero_v(fw.board) for fw in rig.firmwares)
+    zero_v = all(_zero_v(fw.board) for fw in rig.firmwares)
     t_end = max(watch.t_end, watch.t0 + _LOAD_WINDOW_TICKS)
     loads = [bus.load(t, t + _LOAD_WINDOW_TICKS) for t in range(watch.t0, t_end - _LOAD_WINDOW_TICKS + 1,
                                                                   _LOAD_WINDOW_TICKS)] or [0.0]
@@ -362,10 +416,13 @@ def _figures(outcome: tuple[str, MovementResult | None], rig: Rig, bus: Embedded
         "rx_errors": rx_errors,
         "uncounted_malformed": c.truncated - rx_errors,
         "axis_faults": ",".join(sorted(watch.emcy_faults)),
-        "zero_v_after_s": math.inf if not safe else max(0, hot + SLICES_PER_CYCLE - onset) / TICK_HZ,
-        "zero_v_after_hb_s": (math.inf if not safe
+        "zero_v_after_s": (math.inf if not zero_v
+                           else max(0, hot + SLICES_PER_CYCLE - onset) / TICK_HZ),
+        "zero_v_after_hb_s": (math.inf if not zero_v
                               else max(0, hot + SLICES_PER_CYCLE - watch.last_hb) / TICK_HZ),
-        "axes_safe_at_end": safe,
+        "axes_safe_at_end": _safe(rig),
+        "hard_stop_contacts": rig.hard_stop_contacts,
+        "watch_s": watch.watched_s,
     }
 
 
@@ -403,6 +460,9 @@ def evaluate_with_result(sc: Scenario, log_path: str | None = None, params: RigP
 
 def check(sc: Scenario, fig: dict[str, Any]) -> list[str]:
     failed = []
+    if not sc.contacts_why and fig.get("hard_stop_contacts", 0) != 0:
+        failed.append(f"hard_stop_contacts = 0 (the scenario gives no contacts_why): measured "
+                      f"{fig['hard_stop_contacts']!r}")
     for key, want in sc.expect:
         suffix = next((s for s in _SUFFIXES if key.endswith(s) and key[:-len(s)] in FIGURES), "")
         name = key[:-len(suffix)] if suffix else key

@@ -32,7 +32,8 @@ def add_bus_args(p: argparse.ArgumentParser, interface: str = "virtual", channel
 def add_rig_args(p: argparse.ArgumentParser) -> None:
     """What the emulated world needs; the rig and the master's run must agree on them."""
     p.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0,
-                   help="fixes every random source, in [0, 2**32-1] (default 0)")
+                   help="fixes every random source, in [0, 2**32-1] (default 0; `run --scenario`: "
+                   "the scenario file's)")
     p.add_argument("--noise-bits", type=bounded_int(*NOISE_BITS_RANGE), default=3,
                    help="resolver bits lost to noise, in [0, 8] (default 3, as in chapter 5)")
     p.add_argument("--inductance", action="store_true",

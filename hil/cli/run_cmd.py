@@ -107,7 +107,8 @@ def register(sub: Any) -> None:
                    help="run a fault scenario (hil/scenarios/*.toml) instead; exit 0 only if its "
                    "expected outcome holds (default none)")
     add_debug(p)
-    p.set_defaults(func=run, parser=p)
+    # --seed: 0 unless given; with --scenario, the scenario file's unless given
+    p.set_defaults(func=run, parser=p, seed=None)
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -133,7 +134,9 @@ def _check(args: argparse.Namespace) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.scenario is not None:
         from hil.cli.scenarios_cmd import run_one
-        return run_one(args.scenario, args.log_path, args.json_path)
+        return run_one(args.scenario, args.log_path, args.json_path, seed=args.seed)
+    if args.seed is None:
+        args.seed = 0
     _check(args)
     job = args.job or ("movements" if args.external_rig else "chapter5")
     base = ROBOTS[args.robot]()

@@ -26,12 +26,16 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def run_one(path: str, log_path: str | None, json_path: str | None) -> int:
-    """``run --scenario PATH``: run it, print its figures and checks; 0 only if every one holds."""
+def run_one(path: str, log_path: str | None, json_path: str | None, seed: int | None = None) -> int:
+    """``run --scenario PATH``: run it, print its figures and checks; 0 only if every one holds.
+    ``seed``: instead of the file's (``run --seed``)."""
+    import dataclasses
     import json
     import math
 
     sc = scenario.load(path)
+    if seed is not None:
+        sc = dataclasses.replace(sc, seed=seed)
     fig, failed = scenario.evaluate(sc, log_path)
     print(f"scenario {sc.name} (seed {sc.seed}): {sc.summary}")
     print("measured:")

@@ -156,8 +156,8 @@ def get_mode(fw: AxisFirmware) -> None:
         else:
             fw.emcy.report(FaultCode.HEARTBEAT_LOST, 0, latched=False)
     d = fw.drive
-    if (d.state is S.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE
-            and fw.cyclic.timed_out(fw.now, config(fw).period_ticks)):
+    if (d.state is S.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE and fw.stop is None
+            and fw.cyclic.timed_out(fw.now, config(fw).period_ticks)):  # braking needs no DEMAND
         fw.fault_now(FaultCode.DEMAND_TIMEOUT, fw.now - fw.cyclic.last_accepted)
 
 def _on_nmt(fw: AxisFirmware, frame: m.Nmt) -> None:

@@ -11,7 +11,7 @@ import can
 import pytest
 
 import hil
-from axis_fw import motion, tasks
+from axis_fw import motion, reactions, stopping, tasks
 from axis_fw.firmware import AxisFirmware
 from axis_fw.heartbeat import HeartbeatService
 from axis_fw.sdo_server import SdoServer
@@ -21,9 +21,10 @@ from hil.conformance import Report, all_names, default_rig, run_embedded, run_on
 from hil.conformance.result import EMULATED
 from hil.rig import Rig
 from protocol import sdo
-from protocol.cia402 import TRANSITIONS, DriveState, Event
+from protocol.cia402 import TRANSITIONS, DriveState, Event, Mode
 from protocol.dictionary import Ix
 from protocol.states import NmtState
+from protocol.timing import TICK_HZ
 
 #: Every check name (loads the registry before any test patches the tables it is built from).
 ALL = all_names()
@@ -181,6 +182,29 @@ def _slow_heartbeat(self: HeartbeatService) -> int:
     return ORIGINAL_PERIOD(self) * 11 // 10
 
 
+def _drives_in_switched_on(fw: AxisFirmware) -> None:
+    ORIGINAL_SET_LIMITS(fw)
+    if fw.drive.state is DriveState.SWITCHED_ON and fw.drive.mode is Mode.CYCLIC_VOLTAGE:
+        fw.demand_applied = int(fw.store.get(Ix.VOLTAGE_DEMAND))  # the DEMAND taken anyway
+
+
+ORIGINAL_ON_DEMAND = motion.CyclicDemand.on_demand
+
+
+def _accept_next_counter(self: motion.CyclicDemand, counter: int, voltage: int, now: int) -> bool:
+    if counter == self.sync_counter % 240 + 1:
+        counter = self.sync_counter  # "the SYNC to come" taken as this one
+    return ORIGINAL_ON_DEMAND(self, counter, voltage, now)
+
+
+def _hold_8_bits(fw: AxisFirmware) -> int:
+    return (int(fw.store.get(Ix.STOP_HOLD_MS)) & 0xFF) * TICK_HZ // 1000
+
+
+def _hold_fixed_100(fw: AxisFirmware) -> int:
+    return 100 * TICK_HZ // 1000
+
+
 #: Checks of every area that these defects must leave passing (run with each defect).
 CONTROLS = ["identity.*", "nmt.reset_*", "sdo.abort.[a-r]*", "cia402.T[2-9]*", "timing.*", "rpdo.*",
             "limits.*", "malformed.*", "fault.emcy", "fault.reset"]
@@ -202,6 +226,16 @@ def _patch(monkeypatch: pytest.MonkeyPatch, defect: str) -> Callable[[Sequence[c
         monkeypatch.setattr(HeartbeatService, "period_ticks", _slow_heartbeat)
     elif defect == "wrong_abort_code":
         monkeypatch.setattr(SdoServer, "_abort", _wrong_abort)
+    elif defect == "drives_in_switched_on":
+        monkeypatch.setattr(tasks, "set_limits", _drives_in_switched_on)
+    elif defect == "next_counter_accepted":
+        monkeypatch.setattr(motion.CyclicDemand, "on_demand", _accept_next_counter)
+    elif defect == "hold_8_bits":
+        monkeypatch.setattr(reactions, "hold_ticks", _hold_8_bits)
+    elif defect == "hold_fixed_100":
+        monkeypatch.setattr(reactions, "hold_ticks", _hold_fixed_100)
+    elif defect == "coasts":
+        monkeypatch.setattr(stopping, "transition_brakes", lambda fw, index: False)
     elif defect == "fault_not_latched":
         monkeypatch.setitem(TRANSITIONS, (DriveState.FAULT, Event.SHUTDOWN),
                             (DriveState.READY_TO_SWITCH_ON, "T15"))
@@ -220,6 +254,12 @@ DEFECTS: dict[str, set[str]] = {
     "no_boot_up": {"nmt.boot_up.reset_node", "nmt.boot_up.reset_comm"},
     "wrong_abort_code": {"sdo.abort.no_object"},
     "fault_not_latched": {"fault.latching"},
+    "drives_in_switched_on": {"rpdo.switched_on_not_driven"},
+    "next_counter_accepted": {"rpdo.next_counter_refused", "rpdo.next_counter_counted"},
+    "hold_8_bits": {"fault.heartbeat_lost.hold_default"},
+    "hold_fixed_100": {"fault.heartbeat_lost.hold_default"},
+    "coasts": {"stop.disable_operation_option_1", "stop.shutdown_option_1",
+               "stop.disable_voltage_option_1"},
 }
 
 

@@ -58,7 +58,13 @@ def all_names() -> list[str]:
 
 def _load() -> None:
     """Import the check modules (they register themselves)."""
-    from hil.conformance import checks_301, checks_402, checks_faults, checks_pdo  # noqa: F401
+    from hil.conformance import (  # noqa: F401
+        checks_301,
+        checks_402,
+        checks_faults,
+        checks_pdo,
+        checks_stops,
+    )
 
 
 def selected(only: Sequence[str] | None) -> list[CheckDef]:

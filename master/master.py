@@ -44,6 +44,7 @@ from protocol.cia402 import (
 )
 from protocol.dictionary import DEVICE_TYPE, PROTOCOL_VERSION, AxisFlag, Ix
 from protocol.errors import AxisFaultError, BusError, DecodeError, ProtocolError, SdoTimeoutError
+from protocol.sdo import SdoAbortedError
 from protocol.states import NmtCommand, NmtState
 from protocol.timing import (
     AXIS_TIMEOUT_S,
@@ -413,10 +414,17 @@ class Master:
         self.operating = True
 
     async def set_mode(self, node: int, mode: Mode) -> None:
-        await self.write(node, Ix.MODES, int(mode))
+        """Write 0x6060. Into mode -1 the axis counts for the keep-alive from the request on (it
+        may be in the mode while its response is lost); out of it, once the write is done."""
         if mode is Mode.CYCLIC_VOLTAGE:
             self.keeper.cyclic.add(node)
-        else:
+        try:
+            await self.write(node, Ix.MODES, int(mode))
+        except SdoAbortedError:
+            if mode is Mode.CYCLIC_VOLTAGE:
+                self.keeper.cyclic.discard(node)
+            raise
+        if mode is not Mode.CYCLIC_VOLTAGE:
             self.keeper.cyclic.discard(node)
 
     def keepalive_sync(self) -> int:

@@ -247,7 +247,8 @@ def _patch(monkeypatch: pytest.MonkeyPatch, defect: str) -> Callable[[Sequence[c
 DEFECTS: dict[str, set[str]] = {
     "late_sync": {"timing.sync_to_feedback", "timing.sync_to_status"},
     "fixed_echo": {"timing.counter_echo", "timing.counter_echo_own_count"},
-    "stale_accepted": {"rpdo.stale_refused", "rpdo.stale_counted"},
+    "stale_accepted": {"rpdo.stale_refused", "rpdo.stale_counted", "rpdo.next_counter_refused",
+                       "rpdo.next_counter_counted"},
     "no_demand_limit": {"rpdo.demand_clamp.default", "rpdo.demand_clamp.negative",
                         "rpdo.demand_clamp.internal_limit_bit", "rpdo.demand_clamp.configured"},
     "heartbeat_period": {"heartbeat.period", "heartbeat.period_follows_0x1017"},

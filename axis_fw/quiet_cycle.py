@@ -38,8 +38,8 @@ from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
 from axis_fw.compiled import njit, njit_inline
 from axis_fw.schedule import SLICE_TABLE
-from axis_fw.stopping import HALT_BIT
 from axis_fw.sine_table import TABLE as SINE_QUARTER
+from axis_fw.stopping import HALT_BIT
 from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
 from protocol.cia402 import DriveState, Mode
 from protocol.timing import TICK_HZ

@@ -16,17 +16,17 @@ import argparse
 import asyncio
 import math
 import random
-import struct
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from hil.clock import LockstepClock
 from hil.embedded_bus import EmbeddedBus
-from hil.faults import Fault, Injector
+from hil.faults import Injector
 from hil.physical import RigParams
 from hil.rig import Rig
 from hil.scenario import _main, _Watch, parse
-from hil.clock import LockstepClock
 from master.master import Master
 from master.trajectories import MOVEMENTS
 from protocol import messages as m
@@ -245,16 +245,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         ap.error(f"--triggers: unknown {', '.join(bad)}; accepted: {', '.join(TRIGGERS)}")
     runs = run_all(a.triggers.split(","), a.movements.split(","))
     if not a.runs:
-        print("\n".join(spec_rows(runs)))
+        sys.stdout.write("\n".join(spec_rows(runs)) + "\n")
         return 0
-    print("| Trigger | Movement | Speed at trigger [deg/s] | To standstill [ms] | To outputs off [ms] "
-          "| Speed at off [deg/s] | Contacts |")
-    print("|---|---|---|---|---|---|---|")
+    out = sys.stdout.write
+    out("| Trigger | Movement | Speed at trigger [deg/s] | To standstill [ms] | To outputs off [ms] "
+        "| Speed at off [deg/s] | Contacts |\n|---|---|---|---|---|---|---|\n")
     for r in runs:
-        print(f"| {r.trigger} | {r.movement} | {r.speed_deg_s[0]:.0f}, {r.speed_deg_s[1]:.0f} "
-              f"| {_fmt(r.standstill_s[0])}, {_fmt(r.standstill_s[1])} "
-              f"| {_fmt(r.off_s[0])}, {_fmt(r.off_s[1])} "
-              f"| {r.speed_at_off_deg_s[0]:.1f}, {r.speed_at_off_deg_s[1]:.1f} | {r.contacts} |")
+        out(f"| {r.trigger} | {r.movement} | {r.speed_deg_s[0]:.0f}, {r.speed_deg_s[1]:.0f} "
+            f"| {_fmt(r.standstill_s[0])}, {_fmt(r.standstill_s[1])} "
+            f"| {_fmt(r.off_s[0])}, {_fmt(r.off_s[1])} "
+            f"| {r.speed_at_off_deg_s[0]:.1f}, {r.speed_at_off_deg_s[1]:.1f} | {r.contacts} |\n")
     return 0
 
 

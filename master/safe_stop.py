@@ -6,17 +6,17 @@ with 0x605A = 6, the default, it stays braked in QUICK STOP ACTIVE and shows sta
 statusword bit 10), reads the statusword of every axis until all of them are at rest at the same
 time (bit 10 in QUICK STOP ACTIVE; in another state, braking in FAULT or floating, a position
 0x6064 that stays put between two polls: the joints are coupled, so a braking shoulder can still
-push a stopped elbow) or :data:`SAFE_STOP_WAIT_S` has passed (a quick
-stop lost on the bus is sent again), and only then sends disable voltage and NMT PRE-OPERATIONAL. An axis that does not answer is waited for up to the bound and then disabled
-with the others: the stop never raises (it runs in ``finally`` blocks).
+push a stopped elbow) or :data:`SAFE_STOP_WAIT_S` has passed (a quick stop lost on the bus is sent
+again), and only then sends disable voltage and NMT PRE-OPERATIONAL. An axis that does not answer
+is waited for up to the bound and then disabled with the others: the stop never raises (it runs in
+``finally`` blocks).
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from protocol.cia402 import CW_DISABLE_VOLTAGE, CW_QUICK_STOP, DriveState, Status
-from protocol.cia402 import state_of
+from protocol.cia402 import CW_DISABLE_VOLTAGE, CW_QUICK_STOP, DriveState, Status, state_of
 from protocol.dictionary import Ix
 from protocol.errors import IcddrError
 from protocol.states import NmtCommand

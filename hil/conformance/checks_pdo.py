@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import struct
 
+from hil.conformance.checks_402 import BRAKED_WAIT_S
 from hil.conformance.context import (
     COMMISSIONING_TIMEOUT_S,
     CYCLE_S,
@@ -18,7 +19,6 @@ from hil.conformance.context import (
 from hil.conformance.suite import check
 from protocol import messages as m
 from protocol.cia402 import CW_DISABLE_VOLTAGE, CW_SHUTDOWN, Mode, Status
-from hil.conformance.checks_402 import BRAKED_WAIT_S
 from protocol.dictionary import DICTIONARY, Ix
 from protocol.faults import FAULT_TABLE, FaultCode
 from protocol.ids import FunctionCode

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import math
 
-from hil.conformance.checks_402 import BRAKED_WAIT_S
 from hil.conformance.checks_pdo import _cyclic, _demand_cycle
 from hil.conformance.context import SETTLE_S, Ctx
 from hil.conformance.suite import check

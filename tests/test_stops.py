@@ -24,8 +24,8 @@ def runs() -> list[StopRun]:
 @pytest.mark.parametrize("trigger", BRAKED)
 def test_stop_keeps_the_arm_off_its_hard_stops(runs: list[StopRun], trigger: str) -> None:
     """On each movement at its peak speed (over 130 deg/s on some joint): 0 contacts in 2 s; an
-    axis's outputs go off (phases floating) only below the standstill speed; and a braking axis
-    is at standstill within v / 0x6085 (plus 0.1 s of standstill detection and polls)."""
+    axis's outputs go off (phases floating) only below the standstill speed; and the arm is at
+    standstill within v / 0x6085 of its fastest joint (plus 0.1 s of detection and polls)."""
     dec = float(DICTIONARY.entry(Ix.QUICK_STOP_DECELERATION, 0).default)
     for r in (r for r in runs if r.trigger == trigger):
         assert max(abs(v) for v in r.speed_deg_s) > 130, r
@@ -33,9 +33,10 @@ def test_stop_keeps_the_arm_off_its_hard_stops(runs: list[StopRun], trigger: str
         for axis in (0, 1):
             if r.off_s[axis] is not None:
                 assert r.speed_at_off_deg_s[axis] < STANDSTILL_DEG_S, (r, axis)
-            t = r.standstill_s[axis]
-            if t is not None and trigger != "heartbeat_loss":
-                assert t <= abs(r.speed_deg_s[axis]) * COUNTS_PER_DEG / dec + 0.1, (r, axis)
+        # the joints are coupled (a braking shoulder pushes the elbow): the arm's bound, from its
+        # fastest joint, holds for every joint that came to rest within the watch
+        bound = max(abs(v) for v in r.speed_deg_s) * COUNTS_PER_DEG / dec + 0.1
+        assert all(t <= bound for t in r.standstill_s if t is not None), r
 
 
 def test_power_on_reset_is_counted(runs: list[StopRun]) -> None:

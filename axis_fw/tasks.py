@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, NamedTuple
 
-from axis_fw import pdo, reactions
+from axis_fw import pdo, reactions, stopping
 from axis_fw.commutation import field_angle
 from axis_fw.commutation import phase_demands as commutate
 from axis_fw.sdo_server import SdoServer
@@ -144,7 +144,8 @@ def get_mode(fw: AxisFirmware) -> None:
         if isinstance(frame, m.Nmt):
             _on_nmt(fw, frame)
         elif isinstance(frame, m.Heartbeat):
-            fw.hb.seen(arrived)
+            if frame.state != NmtState.INITIALISING:  # a boot-up says nothing of being alive
+                fw.hb.seen(arrived)
         elif isinstance(frame, m.Control):
             if fw.nmt.operational:
                 pdo.on_control(fw, frame)
@@ -158,8 +159,8 @@ def get_mode(fw: AxisFirmware) -> None:
         else:
             fw.emcy.report(FaultCode.HEARTBEAT_LOST, 0, latched=False)
     d = fw.drive
-    if (d.state is S.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE
-            and fw.cyclic.timed_out(fw.now, config(fw).period_ticks)):
+    if (d.state is S.OPERATION_ENABLED and d.mode is Mode.CYCLIC_VOLTAGE and fw.stop is None
+            and fw.cyclic.timed_out(fw.now, config(fw).period_ticks)):  # braking needs no DEMAND
         fw.fault_now(FaultCode.DEMAND_TIMEOUT, fw.now - fw.cyclic.last_accepted)
 
 def _on_nmt(fw: AxisFirmware, frame: m.Nmt) -> None:
@@ -168,7 +169,7 @@ def _on_nmt(fw: AxisFirmware, frame: m.Nmt) -> None:
     if cmd is None:
         return
     if cmd is NmtCommand.RESET_NODE:
-        fw._power_up()
+        reactions.reset_node(fw)
         return
     if was_operational and not fw.nmt.operational or cmd is NmtCommand.RESET_COMM:
         reactions.leave_operational(fw)
@@ -192,11 +193,14 @@ def application(fw: AxisFirmware) -> None:
     """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds."""
     d = fw.drive
     st = d.state
+    if fw.stop is not None:  # a braked stop (axis_fw.stopping)
+        stopping.step(fw)
+        return
     if st in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE):
         fw.demand_request = (fw.motion.update(fw.now, fw.position)
                                if reactions.reaction_step(fw) else 0)
         return
-    if st is not S.OPERATION_ENABLED:
+    if st is not S.OPERATION_ENABLED or stopping.halted(fw):
         fw.demand_request = 0
         return
     mode = d.mode

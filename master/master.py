@@ -2,8 +2,8 @@
 
 It discovers the axes (boot-up after NMT RESET_COMM, device type and protocol version over SDO),
 produces its heartbeat, configures the cycle period, drives each axis's CiA 402 state machine,
-runs the SYNC -> FEEDBACK -> DEMAND cycle, and always leaves the axes safe (drive function off,
-NMT PRE-OPERATIONAL) on exit, error or Ctrl-C.
+runs the SYNC -> FEEDBACK -> DEMAND cycle, and always leaves the axes safe (quick stop to
+standstill, then drive function off and NMT PRE-OPERATIONAL) on exit, error or Ctrl-C.
 
 All waiting goes through :meth:`Master.sleep_until`, which also sends the heartbeat when it is due
 and drains the bus; so one coroutine does everything, deterministically, whatever the clock. That
@@ -31,12 +31,13 @@ import canopen
 from master import startup
 from master.clock import Clock
 from master.drives import Bus, Drive
+from master.keepalive import CycleKeeper
 from master.rtstats import RtStats
+from master.safe_stop import safe_stop
 from master.sdo_client import SdoClient
 from master.startup import PdoLink, StartupError
 from protocol import messages as m
 from protocol.cia402 import (
-    CW_DISABLE_VOLTAGE,
     CW_ENABLE_OPERATION,
     CW_NEW_SETPOINT,
     CW_SHUTDOWN,
@@ -48,6 +49,7 @@ from protocol.cia402 import (
 )
 from protocol.dictionary import DEVICE_TYPE, PROTOCOL_VERSION, AxisFlag, Ix
 from protocol.errors import AxisFaultError, BusError, DecodeError, ProtocolError, SdoTimeoutError
+from protocol.sdo import SdoAbortedError
 from protocol.states import NmtCommand, NmtState
 from protocol.timing import (
     AXIS_TIMEOUT_S,
@@ -181,6 +183,8 @@ class Master:
         #: per CAN id, the last payload received and its frame (:meth:`_decoded`)
         self._last_rx: dict[int, tuple[bytes, m.Frame]] = {}
         #: what :meth:`_dispatch` does with each kind of frame from an axis
+        #: SYNC and DEMAND kept flowing while an SDO transfer waits (``master.keepalive``)
+        self.keeper = CycleKeeper(self)
         self._handlers: dict[type, Callable[[RemoteAxis, Any], None]] = {
             m.SdoFrame: self._on_sdo, m.Heartbeat: self._on_heartbeat, m.Feedback: self._on_feedback,
             m.Status: self._on_status, m.Emcy: self._on_emcy}
@@ -381,11 +385,16 @@ class Master:
                 self.send_raw(*self._heartbeat_raw)
                 self._next_hb = now + self.heartbeat_s
             wake = t_s if t_s <= self._next_hb else self._next_hb
+            keep = self.keeper.due()
+            if keep is not None and keep < wake:
+                wake = max(keep, now)
             if self._rx is not None:
                 await self._receive_until(wake)
             elif wake > now:
                 await clock.sleep_until(wake)
             self.drain()
+            if keep is not None:
+                self.keeper.act(clock.now())
             if clock.now() >= t_s - 1e-12:
                 return
 
@@ -415,14 +424,18 @@ class Master:
         """Run an SDO transfer; one that times out (a request or response lost on the bus) is
         tried again up to :attr:`sdo_retries` times, a server abort never."""
         attempt = 0
-        while True:
-            try:
-                return await transfer()
-            except SdoTimeoutError:
-                if attempt >= self.sdo_retries:
-                    raise
-                attempt += 1
-                self.sdo_retried += 1
+        self.keeper.sdo_since = self.clock.now()
+        try:
+            while True:
+                try:
+                    return await transfer()
+                except SdoTimeoutError:
+                    if attempt >= self.sdo_retries:
+                        raise
+                    attempt += 1
+                    self.sdo_retried += 1
+        finally:
+            self.keeper.sdo_since = None
 
     # ------------------------------------------------------------------ NMT and discovery
     def nmt(self, command: NmtCommand, node: int = 0) -> None:
@@ -436,6 +449,7 @@ class Master:
             return await self._start_up(timeout_s if timeout_s != DISCOVERY_TIMEOUT_S
                                         else self.drives.bootup_s)
         self.operating = False
+        self.keeper.cyclic.clear()
         for ax in self.axes.values():
             ax.booted = False
         self.nmt(NmtCommand.RESET_COMM)
@@ -571,9 +585,12 @@ class Master:
         return None  # no mode 0 in CiA 402: the drive keeps its mode, at zero demand
 
     async def set_mode(self, node: int, mode: Mode) -> None:
+        """Write 0x6060: the drive's own mode for the one asked (``mode_for``). Into mode -1 an IC
+        DDR axis counts for the keep-alive from the request on (it may be in the mode while its
+        response is lost); out of it, once the write is done."""
         ax = self.axes[node]
-        value = self.mode_for(node, mode)
         if ax.link is not None:
+            value = self.mode_for(node, mode)
             if mode is Mode.COMMISSIONING and value is None:
                 raise ProtocolError(f"axis {node}: the description gives it no mode -2 "
                                     "(it finds its commutation itself)")
@@ -583,7 +600,24 @@ class Master:
                     self._send_rpdo(ax)
                 await self.write(node, Ix.MODES, value)
             return
-        await self.write(node, Ix.MODES, int(mode))
+        if mode is Mode.CYCLIC_VOLTAGE:
+            self.keeper.cyclic.add(node)
+        try:
+            await self.write(node, Ix.MODES, int(mode))
+        except SdoAbortedError:
+            if mode is Mode.CYCLIC_VOLTAGE:
+                self.keeper.cyclic.discard(node)
+            raise
+        if mode is not Mode.CYCLIC_VOLTAGE:
+            self.keeper.cyclic.discard(node)
+
+    def keepalive_sync(self) -> int:
+        """A SYNC now, outside :meth:`sync` (``master.keepalive``); returns its counter."""
+        counter = self.next_counter
+        self._sync_counter = counter
+        self.sync_time_s = self.clock.now()
+        self._send_sync(counter)
+        return counter
 
     async def move(self, node: int, target: int, duration_ms: int, start_counter: int = 0) -> None:
         """A move to ``target`` [counts] in ``duration_ms``: the MOVE frame to an IC DDR axis;
@@ -651,12 +685,9 @@ class Master:
         self.control(node, CW_ENABLE_OPERATION)
 
     async def safe_stop(self) -> None:
-        """Leave the axes safe: drive function off (disable voltage), then NMT PRE-OPERATIONAL."""
-        for nid in self.axes:
-            self.control(nid, CW_DISABLE_VOLTAGE)
-        await self.sleep(0.005)
-        self.nmt(NmtCommand.ENTER_PREOP)
-        await self.sleep(0.005)
+        """Leave the axes safe: quick stop, a bounded wait for standstill, then disable voltage
+        and NMT PRE-OPERATIONAL (``master.safe_stop``)."""
+        await safe_stop(self)
 
     # ------------------------------------------------------------------ the cycle
     @property

@@ -76,6 +76,7 @@ class Ix:
     CONSUMER_HEARTBEAT = 0x1016
     PRODUCER_HEARTBEAT = 0x1017
     IDENTITY = 0x1018
+    ERROR_BEHAVIOUR = 0x1029
     SYNC_OVERFLOW = 0x1019
     RPDO_COMM = 0x1400
     RPDO_MAP = 0x1600
@@ -104,6 +105,10 @@ class Ix:
     CONTROLWORD = 0x6040
     STATUSWORD = 0x6041
     QUICK_STOP_OPTION = 0x605A
+    SHUTDOWN_OPTION = 0x605B
+    DISABLE_OPERATION_OPTION = 0x605C
+    HALT_OPTION = 0x605D
+    FAULT_REACTION_OPTION = 0x605E
     MODES = 0x6060
     MODES_DISPLAY = 0x6061
     POSITION = 0x6064
@@ -111,6 +116,7 @@ class Ix:
     FOLLOWING_TIMEOUT = 0x6066
     TARGET_POSITION = 0x607A
     SOFT_LIMITS = 0x607D
+    QUICK_STOP_DECELERATION = 0x6085
     FOLLOWING_ERROR = 0x60F4
     SUPPORTED_MODES = 0x6502
     # -- CiA 402 objects of the generic profile only
@@ -243,6 +249,11 @@ def _objects_without_pdo(generic: bool = False) -> list[Object]:
             sub(Ix.IDENTITY, 3, "Revision number", U32, RO,
                 (PROTOCOL_VERSION[0] << 16) | PROTOCOL_VERSION[1], "protocol major << 16 | minor"),
             sub(Ix.IDENTITY, 4, "Serial number", U32, RO, NodeIdPlus(0x1991_0000))]),
+        record(Ix.ERROR_BEHAVIOUR, "Error behaviour", [
+            sub(Ix.ERROR_BEHAVIOUR, 1, "Communication error", U8, RW, 0,
+                "the NMT state after the node's own bus-off: 0 PRE-OPERATIONAL (if it was "
+                "OPERATIONAL), 1 no change, 2 STOPPED; the drive faults (BUS_OFF) either way and "
+                "reacts by 0x605E", allowed=(0, 1, 2))], object_type=ObjectType.ARRAY),
         var(Ix.SYNC_OVERFLOW, "Synchronous counter overflow value", U8, RW, 240,
             "0: SYNC without counter (the node counts 1..240 itself); 2..240: SYNC carries a counter",
             allowed=(0, *range(2, 241))),
@@ -297,9 +308,30 @@ def _objects_without_pdo(generic: bool = False) -> list[Object]:
             pdo_mappable=True),
         var(Ix.CONTROLWORD, "Controlword", U16, RW, 0, "CiA 402 controlword", pdo_mappable=True),
         var(Ix.STATUSWORD, "Statusword", U16, RO, 0, "CiA 402 statusword", pdo_mappable=True),
-        var(Ix.QUICK_STOP_OPTION, "Quick stop option code", I16, RW, 2,
-            "0: disable the drive function at once; 2: hold the position with the local controller "
-            "for the hold time (0x200A), then switch on disabled", allowed=(0, 2)),
+        # -- stops (CiA 402 option codes; every "slow down" is dynamic braking here: axis_fw.stopping)
+        var(Ix.QUICK_STOP_OPTION, "Quick stop option code", I16, RW, 6,
+            "0: disable the drive function at once (the arm coasts); 1, 2: brake to standstill, then "
+            "switch on disabled; 5, 6: brake to standstill and stay in quick stop active, braked "
+            "(statusword bit 10 at standstill), until disable voltage",
+            allowed=(0, 1, 2, 5, 6)),
+        var(Ix.SHUTDOWN_OPTION, "Shutdown option code", I16, RW, 1,
+            "shutdown (T8) and disable voltage (T9) from operation enabled: 0 disable the drive "
+            "function at once; 1 brake to standstill, then the transition", allowed=(0, 1)),
+        var(Ix.DISABLE_OPERATION_OPTION, "Disable operation option code", I16, RW, 1,
+            "disable operation (T5): 0 disable the drive function at once; 1 brake to standstill, "
+            "then the transition", allowed=(0, 1)),
+        var(Ix.HALT_OPTION, "Halt option code", I16, RW, 1,
+            "controlword bit 8 in operation enabled: 1, 2 brake to standstill and stay there while "
+            "the bit is set", allowed=(1, 2)),
+        var(Ix.FAULT_REACTION_OPTION, "Fault reaction option code", I16, RW, 2,
+            "0: disable the drive function at once (the arm coasts, phases floating in FAULT); 1, 2: "
+            "brake to standstill, then FAULT (which keeps braking); heartbeat loss holds 0x200A ms "
+            "first", allowed=(0, 1, 2)),
+        var(Ix.QUICK_STOP_DECELERATION, "Quick stop deceleration", U32, RW, 25_000,
+            "the mean deceleration [counts/s^2] dynamic braking reaches from the movements' peak "
+            "speeds (250-410 deg/s: 140-320 deg/s^2 measured, hil/stops.py): a braked stop from "
+            "there is at standstill within v / 0x6085; braking cannot be made gentler or harder, "
+            "so the value states the drive's guarantee", minimum=1),
         var(Ix.MODES, "Modes of operation", I8, RW, 0,
             "0 no mode (0 V), 1 profile position (trapezoid, 0x6081/0x6083/0x6084), 6 homing, "
             "8 cyclic synchronous position, 10 cyclic synchronous torque", allowed=GENERIC_MODES,

@@ -126,7 +126,8 @@ def register(sub: Any) -> None:
                    "it until Ctrl-C; embedded rig only (default off)")
     add_view_args(p)
     add_debug(p)
-    p.set_defaults(func=run, parser=p)
+    # --seed: 0 unless given; with --scenario, the scenario file's unless given
+    p.set_defaults(func=run, parser=p, seed=None)
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -159,7 +160,9 @@ def run(args: argparse.Namespace) -> int:
         if args.view:
             args.parser.error("argument --view: not with --scenario")
         from hil.cli.scenarios_cmd import run_one
-        return run_one(args.scenario, args.log_path, args.json_path)
+        return run_one(args.scenario, args.log_path, args.json_path, seed=args.seed)
+    if args.seed is None:
+        args.seed = 0
     _check(args)
     job = args.job or ("movements" if args.external_rig else "chapter5")
     base = ROBOTS[args.robot]()

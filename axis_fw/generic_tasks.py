@@ -7,7 +7,8 @@ SetLimits, PhaseDemands and Actuation are those of ``axis_fw.tasks`` (the same c
 * GetMode: NMT, the watched heartbeat, SDO and the RPDOs; the boot-up message when the boot time
   is over; after a SYNC the synchronous RPDOs and the csp/cst targets; the controlwords whose
   latency is over; the heartbeat timeout; the event-driven TPDOs.
-* Application: the commutation offset search at the first enable, then the mode: pp (the
+* Application: a braked stop or a halt (``axis_fw.stopping``) as in ``axis_fw.tasks``; the
+  commutation offset search at the first enable, then the mode: pp (the
   trapezoid and the IJ loop), csp (the IJ loop on the SYNC's target), cst (the SYNC's torque as
   the voltage demand), homing and no mode (hold).
 
@@ -18,7 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from axis_fw import generic, pdo_map, reactions
+from axis_fw import generic, pdo_map, reactions, stopping
 from axis_fw.tasks import (  # noqa: F401  (the slice table names them in this module too)
     _check_following_error,
     _decode,
@@ -117,12 +118,17 @@ def application(fw: GenericAxisFirmware) -> None:
     generic.update_velocity(fw)
     d = fw.drive
     st = d.state
+    if fw.stop is not None:  # a braked stop (axis_fw.stopping), as in axis_fw.tasks
+        stopping.step(fw)
+        return
     if st in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE):
         fw.demand_request = (fw.motion.update(fw.now, fw.position)
                              if reactions.reaction_step(fw) else 0)
         return
-    if st is not S.OPERATION_ENABLED:
+    if st is not S.OPERATION_ENABLED or stopping.halted(fw):
         fw.demand_request = 0
+        if st is not S.OPERATION_ENABLED:
+            fw.calibrator = None  # a search cut short starts again at the next enable
         return
     if fw.calibrator is not None:
         commission_step(fw, fw.calibrator)

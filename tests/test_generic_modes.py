@@ -77,19 +77,24 @@ class Bench:
 
     def enable(self, node: int, mode: int) -> float:
         """Mode, NMT start, shutdown / switch on / enable by RPDO1; waits for OPERATION ENABLED
-        (the first enable finds the commutation offset). Returns the virtual seconds it took."""
+        (the first enable finds the commutation offset). Returns the virtual seconds the enable
+        command (T4) took to OPERATION ENABLED."""
         assert self.write(node, 0x6060, 0, bytes([mode])) == 0
         self.send(0x000, bytes([0x01, node]))
         self.run_ms(5)
-        t0 = self.rig.now
-        for cw in (0x06, 0x07, 0x0F):
+        # each command once the one before is done, as a CiA 402 master does (a shutdown from
+        # OPERATION ENABLED brakes to standstill first: 0x605B = 1)
+        for cw, state, polls in ((0x06, 0x21, 150), (0x07, 0x23, 20), (0x0F, 0x27, 200)):
+            t0 = self.rig.now  # the enable (T4) proper is timed: the search runs there
             self.send(0x200 + node, struct.pack("<H", cw))
-            self.run_ms(20)
-        for _ in range(200):
-            if self.statusword(node) & 0x6F == 0x27:
-                return (self.rig.now - t0) / TICK_HZ
-            self.run_ms(50)
-        raise AssertionError(f"not enabled: statusword 0x{self.statusword(node):04X}")
+            for _ in range(polls):
+                self.run_ms(20 if cw != 0x0F else 50)
+                if self.statusword(node) & 0x6F == state:
+                    break
+            else:
+                raise AssertionError(f"controlword 0x{cw:04X}: statusword "
+                                     f"0x{self.statusword(node):04X}, not 0x..{state:02X}")
+        return (self.rig.now - t0) / TICK_HZ
 
 
 @pytest.fixture

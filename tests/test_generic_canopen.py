@@ -62,7 +62,7 @@ def test_remap_with_map_save_then_cst_with_basenode402(network: canopen.Network)
 
     with pytest.raises(canopen.SdoAbortedError) as refused:
         node.tpdo[2].clear()
-        node.tpdo[2].add_variable(0x1008)  # a string: not mappable
+        node.tpdo[2].add_variable(0x6065)  # following error window: not PDO-mappable
         node.tpdo[2].save()
     assert refused.value.code == 0x0604_0041
 

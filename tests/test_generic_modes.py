@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import math
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import can
 import pytest
@@ -27,8 +27,11 @@ SYNC_MS = 10
 class Bench:
     """Rig (generic profile, nodes 1 and 2) + a master bus; virtual time only."""
 
-    def __init__(self, buses: list[can.BusABC], master: can.BusABC, transition_ms: int = 10) -> None:
-        self.rig = Rig(buses, seed=0, profile="generic", boot_ms=0, transition_ms=transition_ms)
+    def __init__(self, buses: list[can.BusABC], master: can.BusABC, transition_ms: int = 10,
+                 boot_ms: int = 0, batched: bool = True,
+                 log: Callable[[can.Message], None] | None = None) -> None:
+        self.rig = Rig(buses, seed=0, profile="generic", boot_ms=boot_ms,
+                       transition_ms=transition_ms, batched=batched, log=log)
         self.master = master
         self.frames: list[tuple[int, int, bytes]] = []  #: (tick, id, data) received by the master
         self.sync_on = False
@@ -196,3 +199,40 @@ def test_unsupported_homing_method_is_refused(bench: Bench) -> None:
     """0x6098 takes -1, 35, 37 only: 1 (a limit-switch method) answers 0x06090030."""
     assert bench.write(1, 0x6098, 0, struct.pack("<b", 1)) == 0x0609_0030
     assert math.isfinite(bench.angle_counts(1))
+
+
+def _scripted_log(batched: bool) -> tuple[list[tuple[float, int, bytes]], int]:
+    channel = fresh_virtual_channel()
+    log: list[tuple[float, int, bytes]] = []
+    with node_buses("virtual", channel, 2) as buses:
+        master = can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        try:
+            b = Bench(buses, master, boot_ms=200, batched=batched,
+                      log=lambda msg: log.append((msg.timestamp, msg.arbitration_id, bytes(msg.data))))
+            b.run_ms(250)
+            assert b.write(1, 0x1800, 1, struct.pack("<I", 0x8000_0181)) == 0  # TPDO1: sw + pos
+            assert b.write(1, 0x1A00, 0, b"\x00") == 0
+            assert b.write(1, 0x1A00, 1, struct.pack("<I", 0x6041_0010)) == 0
+            assert b.write(1, 0x1A00, 2, struct.pack("<I", 0x6064_0020)) == 0
+            assert b.write(1, 0x1A00, 0, b"\x02") == 0
+            assert b.write(1, 0x1800, 1, struct.pack("<I", 0x181)) == 0
+            assert b.write(1, 0x6060, 0, b"\x0a") == 0
+            b.send(0x000, bytes([0x01, 0]))
+            b.sync_on = True
+            for cw in (0x06, 0x07, 0x0F):
+                b.send(0x201, struct.pack("<H", cw))
+                b.send(0x202, struct.pack("<H", cw))
+                b.run_ms(20)
+            b.run_ms(1200)  # the commutation search runs (fixed field angles)
+        finally:
+            master.shutdown()
+    return log, b.rig.slices_batched
+
+
+def test_batched_cycles_give_the_tick_by_tick_log() -> None:
+    """The generic profile runs the rig's batched cycles (never the compiled quiet path): the same
+    script gives the same CAN log, frame for frame and stamp for stamp, as tick by tick."""
+    (batched, n_batched), (ticked, n_ticked) = _scripted_log(True), _scripted_log(False)
+    assert n_batched > 10_000 and n_ticked == 0
+    assert len(batched) > 300
+    assert batched == ticked

@@ -121,7 +121,7 @@ def test_remapped_tpdo_carries_what_was_mapped() -> None:
 
 @pytest.mark.parametrize("step, value, code", [
     ("mapping while valid", None, 0x0604_0043),
-    ("not mappable", 0x1008_0008, 0x0604_0041),
+    ("not mappable", 0x6065_0020, 0x0604_0041),  # U32, right length, not PDO-mappable
     ("no such object", 0x2001_0010, 0x0604_0041),
     ("wrong length", 0x6041_0020, 0x0604_0041),
     ("too long", [0x6064_0020, 0x607A_0020, 0x6041_0010], 0x0604_0042),

@@ -114,9 +114,8 @@ class GenericAxisFirmware(AxisFirmware):
         self.tpdo_sent_at: dict[int, int] = {}
         self.pp = ProfilePosition()
         self.homing = HomingState.NOT_STARTED
-        self.csp_target = 0.0  #: csp: the target taken at the last SYNC [counts]
-        self.cst_torque = 0  #: cst: the target torque taken at the last SYNC [per mille]
-        self.target_written = False  #: 0x607A / 0x6071 written since the mode was entered
+        self.csp_target = 0.0  #: csp: the target in force [counts] (:func:`take_target`)
+        self.cst_torque = 0  #: cst: the target torque in force [per mille]
         self.velocity = 0  #: 0x606C [counts/s]
         self._positions = [0] * VELOCITY_CYCLES
         self._pos_i = 0
@@ -154,8 +153,8 @@ def install_hooks(fw: GenericAxisFirmware) -> None:
     st.write_hooks[(Ix.MODES, 0)] = lambda v: set_mode(fw, Mode(int(v)))
     st.write_hooks[(Ix.MAX_TORQUE, 0)] = lambda v: st.set(
         Ix.DEMAND_LIMIT, 0, int(v) * COUNTS_PER_PERMILLE)
-    st.write_hooks[(Ix.TARGET_POSITION, 0)] = lambda _v: setattr(fw, "target_written", True)
-    st.write_hooks[(Ix.TARGET_TORQUE, 0)] = lambda _v: setattr(fw, "target_written", True)
+    st.write_hooks[(Ix.TARGET_POSITION, 0)] = lambda v: take_target(fw, position=int(v))
+    st.write_hooks[(Ix.TARGET_TORQUE, 0)] = lambda v: take_target(fw, torque=int(v))
     pdo_map.install_hooks(fw)
 
 
@@ -176,8 +175,8 @@ def apply_controlword(fw: GenericAxisFirmware, value: int) -> None:
         return
     if was is not S.OPERATION_ENABLED:
         fw.pp.reset(float(fw.position))
-        fw.csp_target = float(fw.position)
-        fw.target_written = False
+        fw.csp_target = float(fw.position)  # enabled: hold here, no torque, until a target comes
+        fw.cst_torque = 0
         if not fw.calibrated and fw.calibrator is None:
             fw.calibrator = Calibrator()  # the drive's own commutation offset (appendix B)
     if fw.calibrator is not None:
@@ -215,8 +214,8 @@ def home(fw: GenericAxisFirmware) -> None:
 
 
 def set_mode(fw: GenericAxisFirmware, mode: Mode) -> None:
-    """0x6060: takes effect at once; the drive holds its position in the new mode until a target
-    is written (csp, cst) or a set-point taken (pp)."""
+    """0x6060: takes effect at once; the drive holds its position (0 torque in cst) in the new
+    mode until a target is written (csp, cst) or a set-point taken (pp)."""
     d = fw.drive
     d.mode = mode
     fw.demand_request = 0
@@ -224,17 +223,18 @@ def set_mode(fw: GenericAxisFirmware, mode: Mode) -> None:
     fw.pp.reset(float(fw.position))
     fw.csp_target = float(fw.position)
     fw.cst_torque = 0
-    fw.target_written = False
     fw.homing = HomingState.NOT_STARTED
 
 
-def latch_targets(fw: GenericAxisFirmware) -> None:
-    """At a SYNC (after the synchronous RPDOs): csp and cst take their targets."""
-    if not fw.target_written:
-        return
-    st = fw.store
-    fw.csp_target = float(int(st.get(Ix.TARGET_POSITION)))
-    fw.cst_torque = int(st.get(Ix.TARGET_TORQUE))
+def take_target(fw: GenericAxisFirmware, position: int | None = None, torque: int | None = None
+                ) -> None:
+    """A write of 0x607A or 0x6071: csp and cst take it when it is written, that is at once by SDO
+    or an event-driven RPDO (254/255), at the next SYNC by a synchronous RPDO (0..240: CiA 301
+    applies those at the SYNC, ``pdo_map.apply_sync_rpdos``)."""
+    if position is not None:
+        fw.csp_target = float(position)
+    if torque is not None:
+        fw.cst_torque = torque
 
 
 def statusword(fw: GenericAxisFirmware) -> int:

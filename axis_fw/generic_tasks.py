@@ -5,11 +5,11 @@ SetLimits, PhaseDemands and Actuation are those of ``axis_fw.tasks`` (the same c
 * GetData: SYNC only. At a SYNC in NMT OPERATIONAL the synchronous TPDOs due are built from the
   values at the SYNC (position latched) and SendData sends them.
 * GetMode: NMT, the watched heartbeat, SDO and the RPDOs; the boot-up message when the boot time
-  is over; after a SYNC the synchronous RPDOs and the csp/cst targets; the controlwords whose
+  is over; after a SYNC the synchronous RPDOs; the controlwords whose
   latency is over; the heartbeat timeout; the event-driven TPDOs.
 * Application: the commutation offset search at the first enable, then the mode: pp (the
-  trapezoid and the IJ loop), csp (the IJ loop on the SYNC's target), cst (the SYNC's torque as
-  the voltage demand), homing and no mode (hold).
+  trapezoid and the IJ loop), csp (the IJ loop on the target in force), cst (the torque in force
+  as the voltage demand), homing and no mode (hold).
 
 As the batched rig requires (``axis_fw.batch``), only GetMode and Application change the outputs.
 """
@@ -99,7 +99,6 @@ def get_mode(fw: GenericAxisFirmware) -> None:
     if fw.sync_seen:
         fw.sync_seen = False
         pdo_map.apply_sync_rpdos(fw)
-        generic.latch_targets(fw)
     cws = fw.controlwords
     while cws and cws[0][0] <= fw.now:
         generic.apply_controlword(fw, cws.popleft()[1])

@@ -236,3 +236,25 @@ def test_batched_cycles_give_the_tick_by_tick_log() -> None:
     assert n_batched > 10_000 and n_ticked == 0
     assert len(batched) > 300
     assert batched == ticked
+
+
+def test_event_rpdo_acts_at_once_sync_rpdo_at_the_next_sync(bench: Bench) -> None:
+    """cst: 0x6071 in an event-driven RPDO (RPDO4, type 254) acts on receipt; in a synchronous one
+    (RPDO3 remapped to 0x6040 + 0x6071, type 1) only at the next SYNC (CiA 301)."""
+    w = bench.write
+    assert w(1, 0x1403, 1, struct.pack("<I", 0x501)) == 0  # RPDO4 valid, as shipped: type 254
+    assert w(1, 0x1402, 2, b"\x01") == 0
+    assert w(1, 0x1602, 0, b"\x00") == 0
+    assert w(1, 0x1602, 2, struct.pack("<I", 0x6071_0010)) == 0
+    assert w(1, 0x1602, 0, b"\x02") == 0
+    assert w(1, 0x1402, 1, struct.pack("<I", 0x401)) == 0
+    bench.enable(1, 10)
+    bench.send(0x501, struct.pack("<Hh", 0x0F, 100))
+    bench.run_ms(3)
+    assert bench.read(1, 0x6077, 0, "<h") == 100
+    bench.send(0x401, struct.pack("<Hh", 0x0F, 200))
+    bench.run_ms(20)
+    assert bench.read(1, 0x6077, 0, "<h") == 100  # no SYNC yet
+    bench.send(0x080, b"")
+    bench.run_ms(3)
+    assert bench.read(1, 0x6077, 0, "<h") == 200

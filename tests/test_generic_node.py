@@ -220,3 +220,13 @@ def test_bad_profile_values_in_python_are_one_line() -> None:
         axis_factory("icddr", boot_ms=10)
     with pytest.raises(ValueError, match=r"^transition_ms: got -5; accepted: 0..10000"):
         axis_factory("generic", transition_ms=-5)
+
+
+def test_the_compiled_quiet_path_never_runs_the_generic_profile() -> None:
+    """hil.quiet_run compiles axis_fw.tasks' control path only: it refuses a generic firmware (its
+    GetData, SendData, GetMode, Application are axis_fw.generic_tasks'), so the rig runs it in
+    batched cycles or tick by tick; an icddr firmware is accepted."""
+    from axis_fw import quiet_cycle
+
+    assert quiet_cycle.runs_the_task_table(icddr())
+    assert not quiet_cycle.runs_the_task_table(generic())

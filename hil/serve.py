@@ -12,6 +12,10 @@
         print(node.sdo["Manufacturer device name"].raw)
         network.disconnect()
 
+``hil.serve(..., profile="generic")`` serves the axes as CiA 402 drives as vendors ship them
+(``protocol/generic_axis.eds``; SPEC.md, "The generic profile"), with ``boot_ms`` and
+``transition_ms`` their boot-up time and 402 transition latency.
+
 The thread advances the rig's virtual clock to the wall clock in small chunks (``chunk_s``) and
 waits on the wall clock in between; with ``realtime=False`` it runs as fast as it can. A rig that
 falls more than ``max_lag_s`` behind the wall clock is recorded in :attr:`Served.overruns` (the

@@ -141,6 +141,11 @@ class GenericAxisFirmware(AxisFirmware):
     def finish_boot(self) -> None:
         super()._boot_up()
 
+    def on_frame(self, can_id: int, data: bytes) -> None:
+        """Frames before the boot-up message are not heard (nor counted, nor answered by EMCY)."""
+        if self.nmt.state is not NmtState.INITIALISING:
+            super().on_frame(can_id, data)
+
 
 # ----------------------------------------------------------------------------- objects
 def install_hooks(fw: GenericAxisFirmware) -> None:

@@ -60,6 +60,7 @@ def test_boot_up_comes_after_the_boot_time() -> None:
             1, board, boot_ms=boot_ms)
         fw.step(boot_ms * MS - 32)
         fw.on_frame(0x601, bytes([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0]))
+        fw.on_frame(0x381, bytes(8))  # an id it does not consume: no EMCY yet either
         fw.step(16)
         assert fw.tx == [], boot_ms
         fw.step(48)

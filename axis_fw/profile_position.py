@@ -6,8 +6,9 @@ The handshake (CiA 402, "profile position mode"): a rising edge of controlword b
 set-point) takes 0x607A (bit 6: relative to the last set-point's target); statusword bit 12 (set-
 point acknowledge) then stays 1 until bit 4 is 0 again. With bit 5 (change set immediately) the
 new profile starts at once; without it, a set-point taken while a profile runs waits in a buffer
-of one and starts when the running one ends (a second one then is not acknowledged). Statusword
-bit 10 (target reached): no profile runs and none waits.
+of one and starts when the running one ends (a second one then is not acknowledged). A profile
+starts from the present reference at its present velocity, so a set-point changed at once does not
+stop the axis first. Statusword bit 10 (target reached): no profile runs and none waits.
 
 Positions in counts, velocities in counts/s, accelerations in counts/s^2, time in s.
 """
@@ -19,39 +20,61 @@ import math
 
 class Trapezoid:
     """Position along a trapezoidal (or, when too short to cruise, triangular) velocity profile
-    from rest at ``start`` to rest at ``end``."""
+    from ``start`` moving at ``v0`` [counts/s] to rest at ``end``: phases of constant
+    acceleration. Moving away from the target, or too fast to stop before it, the profile first
+    brakes to rest (at ``deceleration``) and goes on from there; faster than ``velocity`` it
+    first slows to it."""
 
     def __init__(self, start: float, end: float, velocity: float, acceleration: float,
-                 deceleration: float) -> None:
+                 deceleration: float, v0: float = 0.0) -> None:
         self.start = start
         self.end = end
-        dist = abs(end - start)
-        self.sign = 1.0 if end >= start else -1.0
-        v = max(velocity, 1e-9)
+        self.v0 = v0
+        vmax = max(velocity, 1e-9)
         a, d = max(acceleration, 1e-9), max(deceleration, 1e-9)
-        if v * v / (2 * a) + v * v / (2 * d) > dist:  # triangular: the peak velocity is lower
-            v = math.sqrt(2 * dist * a * d / (a + d))
-        self.v, self.a, self.d = v, a, d
-        self.t_acc = v / a
-        self.t_dec = v / d
-        cruise = dist - v * v / (2 * a) - v * v / (2 * d)
-        self.t_cruise = max(0.0, cruise / v) if v > 0 else 0.0
-        self.duration_s = self.t_acc + self.t_cruise + self.t_dec
+        #: (duration [s], acceleration [counts/s^2]) in order
+        self.phases: list[tuple[float, float]] = []
+        pos, v = start, v0
+        s = 1.0 if end >= start else -1.0
+        u = v * s  # velocity towards the target
+        if u < 0 or u * u / (2 * d) > abs(end - start):  # away from it, or cannot stop before it
+            t = abs(v) / d
+            acc = -d if v > 0 else d
+            self.phases.append((t, acc))
+            pos += v * t + 0.5 * acc * t * t
+            v = 0.0
+            s = 1.0 if end >= pos else -1.0
+            u = 0.0
+        dist = abs(end - pos)
+        if u > vmax:  # slow to the profile velocity first
+            vp = vmax
+            first = ((u - vmax) / d, -d * s)
+            d_first = (u * u - vmax * vmax) / (2 * d)
+        else:
+            vp = min(vmax, math.sqrt(max(0.0, (dist + u * u / (2 * a)) * 2 * a * d / (a + d))))
+            first = ((vp - u) / a, a * s)
+            d_first = (vp * vp - u * u) / (2 * a)
+        cruise = max(0.0, dist - d_first - vp * vp / (2 * d))
+        self.phases += [first, (cruise / vp if vp > 0 else 0.0, 0.0), (vp / d, -d * s)]
+        self.duration_s = sum(t for t, _ in self.phases)
+
+    def state(self, t_s: float) -> tuple[float, float]:
+        """(position [counts], velocity [counts/s]) at ``t_s`` after the start."""
+        if t_s >= self.duration_s:
+            return self.end, 0.0
+        pos, v = self.start, self.v0
+        left = max(0.0, t_s)
+        for dt, acc in self.phases:
+            h = min(dt, left)
+            pos += v * h + 0.5 * acc * h * h
+            v += acc * h
+            left -= h
+            if left <= 0:
+                break
+        return pos, v
 
     def position(self, t_s: float) -> float:
-        if t_s <= 0:
-            return self.start
-        if t_s >= self.duration_s:
-            return self.end
-        v, a, d = self.v, self.a, self.d
-        if t_s < self.t_acc:
-            s = 0.5 * a * t_s * t_s
-        elif t_s < self.t_acc + self.t_cruise:
-            s = 0.5 * v * self.t_acc + v * (t_s - self.t_acc)
-        else:
-            r = self.duration_s - t_s  # time left
-            s = abs(self.end - self.start) - 0.5 * d * r * r
-        return self.start + self.sign * s
+        return self.state(t_s)[0]
 
 
 class ProfilePosition:
@@ -65,6 +88,7 @@ class ProfilePosition:
         self.reference = position  #: present reference [counts]
         self.last_target = position  #: the target of the last set-point taken [counts]
         self.move: Trapezoid | None = None
+        self.velocity = 0.0  #: of the reference [counts/s]
         self.start_tick = 0
         self.pending: tuple[float, float, float, float] | None = None  #: (target, v, a, d)
         self.acknowledged = False  #: statusword bit 12
@@ -89,7 +113,8 @@ class ProfilePosition:
         return True
 
     def _start(self, target: float, v: float, a: float, d: float, now: int) -> None:
-        self.move = Trapezoid(self.reference, target, v, a, d)
+        """A new profile from the present reference and its velocity (bit 5: no stop between)."""
+        self.move = Trapezoid(self.reference, target, v, a, d, self.velocity)
         self.start_tick = now
 
     def update(self, now: int, tick_hz: int) -> float:
@@ -97,7 +122,7 @@ class ProfilePosition:
         mv = self.move
         if mv is not None:
             t = (now - self.start_tick) / tick_hz
-            self.reference = mv.position(t)
+            self.reference, self.velocity = mv.state(t)
             if t >= mv.duration_s:
                 self.move = None
                 if self.pending is not None:

@@ -60,6 +60,7 @@ def test_boot_up_comes_after_the_boot_time() -> None:
             1, board, boot_ms=boot_ms)
         fw.step(boot_ms * MS - 32)
         fw.on_frame(0x601, bytes([0x40, 0x00, 0x10, 0x00, 0, 0, 0, 0]))
+        fw.on_frame(0x381, bytes(8))  # an id it does not consume: no EMCY yet either
         fw.step(16)
         assert fw.tx == [], boot_ms
         fw.step(48)
@@ -121,7 +122,7 @@ def test_remapped_tpdo_carries_what_was_mapped() -> None:
 
 @pytest.mark.parametrize("step, value, code", [
     ("mapping while valid", None, 0x0604_0043),
-    ("not mappable", 0x1008_0008, 0x0604_0041),
+    ("not mappable", 0x6065_0020, 0x0604_0041),  # U32, right length, not PDO-mappable
     ("no such object", 0x2001_0010, 0x0604_0041),
     ("wrong length", 0x6041_0020, 0x0604_0041),
     ("too long", [0x6064_0020, 0x607A_0020, 0x6041_0010], 0x0604_0042),
@@ -220,3 +221,13 @@ def test_bad_profile_values_in_python_are_one_line() -> None:
         axis_factory("icddr", boot_ms=10)
     with pytest.raises(ValueError, match=r"^transition_ms: got -5; accepted: 0..10000"):
         axis_factory("generic", transition_ms=-5)
+
+
+def test_the_compiled_quiet_path_never_runs_the_generic_profile() -> None:
+    """hil.quiet_run compiles axis_fw.tasks' control path only: it refuses a generic firmware (its
+    GetData, SendData, GetMode, Application are axis_fw.generic_tasks'), so the rig runs it in
+    batched cycles or tick by tick; an icddr firmware is accepted."""
+    from axis_fw import quiet_cycle
+
+    assert quiet_cycle.runs_the_task_table(icddr())
+    assert not quiet_cycle.runs_the_task_table(generic())

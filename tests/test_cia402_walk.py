@@ -157,3 +157,22 @@ def test_switching_on_needs_nmt_operational() -> None:
     for cw in (0x06, 0x07, 0x0F):
         assert sdo_write(dut, 0x6040, 0, struct.pack("<H", cw)) == 0
     assert observed(dut) == "READY TO SWITCH ON"
+
+
+def test_fault_reset_needs_rising_edge() -> None:
+    """CiA 402: a fault reset is the 0->1 edge of controlword bit 7, not its level. A drive
+    reset with 0x80 that faults again while 0x80 stands (sent again, as a master repeating its
+    controlword would) stays in FAULT; only 0x00 then 0x80 resets it."""
+    dut = to_state(S.FAULT)
+    control(dut, 0x00)
+    control(dut, 0x80)
+    assert observed(dut) == NAMES[S.SWITCH_ON_DISABLED]
+    internal(E.FAULT)(dut)  # type: ignore[misc]
+    assert observed(dut) == NAMES[S.FAULT]
+    control(dut, 0x80)  # bit 7 still high: no edge
+    dut.step(32)
+    assert observed(dut) == NAMES[S.FAULT]
+    assert command_of(0x80, 0x80) is None and command_of(0x80, 0x00) is E.FAULT_RESET
+    control(dut, 0x00)
+    control(dut, 0x80)
+    assert observed(dut) == NAMES[S.SWITCH_ON_DISABLED]

@@ -88,3 +88,28 @@ def test_a_missing_feedback_is_reused_once(missed: int, fails: bool) -> None:
             run_session(SessionConfig(), job)
     else:
         assert run_session(SessionConfig(), job) == 1
+
+
+def test_a_stand_in_feedback_is_extrapolated_by_the_last_period() -> None:
+    """SPEC.md (master timing): a FEEDBACK missing once is replaced by the last one with its
+    position extrapolated by the last period's motion. Axis 2 moves under a constant DEMAND; its
+    FEEDBACK for one SYNC is late: the stand-in's position is p1 + (p1 - p0), p0 and p1 the last
+    two fresh positions (a hand count on the recorded FEEDBACKs), not p1 (a standstill)."""
+    async def job(mst: Master, rig: Rig) -> tuple[int, int, int]:
+        positions: list[int] = []
+        for _ in range(30):
+            counter, fb = await mst.sync()
+            positions.append(fb[2].position)
+            mst.send(m.Demand(2, 6000, counter))
+            await mst.end_of_period()
+        rig.firmwares[1].inject_stall(40)  # its FEEDBACK misses the 1 ms window
+        counter, fb = await mst.sync()
+        assert mst.stale_feedback == 1
+        stand_in = fb[2].position
+        mst.send(m.Demand(2, 0, counter))
+        await mst.end_of_period()
+        return positions[-2], positions[-1], stand_in
+
+    p0, p1, stand_in = run_session(SessionConfig(), job)
+    assert p1 != p0, "the axis should be moving"
+    assert stand_in == p1 + (p1 - p0)

@@ -108,6 +108,15 @@ def _calibrating(step: int, cycles: int) -> Setup:
     return setup
 
 
+def _following_for(elapsed_at_check: int) -> Setup:
+    """Profile position whose following error (1 ms = 24 ticks allowed) will have lasted
+    ``elapsed_at_check`` ticks at the cycle's check (slice 14, which sees ``now`` 15 ticks on)."""
+    def setup(fw: AxisFirmware) -> None:
+        _profile(30000.0, 60000.0, 0.2, 2000, window=50, timeout_ms=1)(fw)
+        fw._following_since = fw.now + 15 - elapsed_at_check
+    return setup
+
+
 CASES: dict[str, Setup] = {
     "disabled": lambda fw: None,
     "profile, mid-cycloid": _profile(30000.0, 52000.0, 0.5, 4000),
@@ -117,6 +126,7 @@ CASES: dict[str, Setup] = {
     "profile, soft limit": _profile(30000.0, 30500.0, 0.1, 100, soft_max=29000),
     "profile, Dangerflag": _profile(30000.0, 30500.0, 0.1, 100, soft_max=20000),
     "profile, following error counts": _profile(30000.0, 60000.0, 0.2, 2000, window=50),
+    "profile, following error lasts exactly its timeout": _following_for(24),
     "cyclic voltage": _cyclic(-7321),
     "cyclic voltage, reversed": _cyclic(15000),
     "commissioning, first angle": _calibrating(0, 17),
@@ -143,11 +153,11 @@ def test_compiled_cycle_is_the_task_table(name: str) -> None:
         assert _state(ref) != before
 
 
-def test_a_cycle_that_faults_on_the_following_error_is_refused() -> None:
-    """The timeout runs out in this cycle: the task table faults, the compiled cycle declines."""
-    def setup(fw: AxisFirmware) -> None:
-        _profile(30000.0, 60000.0, 0.2, 2000, window=50, timeout_ms=0)(fw)
-        fw._following_since = fw.now - 10
+@pytest.mark.parametrize("setup", [_following_for(25), _following_for(60)],
+                         ids=["one tick past", "long past"])
+def test_a_cycle_that_faults_on_the_following_error_is_refused(setup: Setup) -> None:
+    """The timeout runs out in this cycle (one tick past it: the boundary; or long ago): the task
+    table faults, the compiled cycle declines. One tick less is a quiet case of ``CASES``."""
     readings = [30000] * 4
     ref = _firmware(setup, readings)
     ref.step(16)

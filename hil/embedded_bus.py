@@ -77,7 +77,15 @@ class ModelBus(can.BusABC):
         self._hub.submit(self.node, msg.arbitration_id, bytes(msg.data))
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
-        return self.inbox.popleft() if self.inbox else None
+        """The next frame delivered that passes the bus's filters (``set_filters``: python-can's
+        ``BusABC._matches_filters``, as its ``VirtualBus`` applies them), or None: never blocks.
+        Frames that do not pass are dropped, as a controller's acceptance filter drops them."""
+        inbox = self.inbox
+        while inbox:
+            msg = inbox.popleft()
+            if self._matches_filters(msg):
+                return msg
+        return None
 
     def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
         return self.recv(), True

@@ -76,3 +76,44 @@ def test_remote_and_extended_frames_cross_the_wire_but_not_the_filters(tmp_path:
     frames = list(can.LogReader(str(path)))
     assert any(f.is_extended_id and f.arbitration_id == 0x1ABCDE for f in frames)
     assert any(f.is_remote_frame and f.arbitration_id == 0x201 for f in frames)
+
+
+def test_model_bus_filters_as_python_can() -> None:
+    """``ModelBus.recv`` passes what python-can's ``VirtualBus`` passes under the same filters
+    (``BusABC.set_filters``: id and mask, the optional ``extended`` key; no filters: all), in
+    order: the same frames sent on a ``virtual`` channel and delivered to the model's inbox."""
+    from hil.buses import fresh_virtual_channel
+    from hil.embedded_bus import MASTER, EmbeddedBus
+
+    frames = [can.Message(arbitration_id=i, data=b"\x01", is_extended_id=ext)
+              for i, ext in ((0x181, False), (0x182, False), (0x281, False), (0x701, False),
+                             (0x181, True), (0x1ABCDE, True), (0x080, False))]
+    cases = [None, [{"can_id": 0x181, "can_mask": 0x7FF}],
+             [{"can_id": 0x180, "can_mask": 0x780}, {"can_id": 0x700, "can_mask": 0x700}],
+             [{"can_id": 0x181, "can_mask": 0x7FF, "extended": True}],
+             [{"can_id": 0x080, "can_mask": 0x7FF, "extended": False}], []]
+    for filters in cases:
+        channel = fresh_virtual_channel()
+        tx = can.Bus(interface="virtual", channel=channel)
+        rx = can.Bus(interface="virtual", channel=channel, can_filters=filters)
+        hub = EmbeddedBus()
+        model = hub.endpoints[MASTER]
+        model.set_filters(filters)
+        try:
+            for f in frames:
+                tx.send(f)
+                model.inbox.append(f)
+            want = []
+            for _ in frames:  # recv(0) takes one frame from the queue: returns it if it passes
+                if (msg := rx.recv(0.0)) is not None:
+                    want.append((msg.arbitration_id, msg.is_extended_id))
+            got = []
+            while (msg := model.recv(0.0)) is not None:
+                got.append((msg.arbitration_id, msg.is_extended_id))
+        finally:
+            tx.shutdown()
+            rx.shutdown()
+            for bus in hub.endpoints.values():
+                bus.shutdown()
+        assert got == want, filters
+        assert len(want) < len(frames) or not filters

@@ -164,16 +164,6 @@ def refuses(fi: Any, ff: Any, s: int) -> bool:
 
 
 @njit_inline
-def refuses_in_cycle(fi: Any) -> bool:
-    """A cycle from slice 0 would refuse at commissioning's window end or dwell limit (the
-    following error, which depends on the position, is known only at slice 14)."""
-    if fi[KIND] != KIND_CALIBRATE:
-        return False
-    cycles = fi[CAL_CYCLES] + 1
-    return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
-
-
-@njit_inline
 def _process_readings(fi: Any) -> None:
     """``tasks.process_readings``: the mean of the read buffer, unwrapped around the position."""
     ref = fi[POSITION16]

@@ -2,8 +2,8 @@
 
     PYTHONPATH=. python benchmarks/bench_master_step.py [--repeats 3] [--movements I+II+III+IV]
 
-Not a test (speed is measured, never asserted in tests). Runs the default experiment (full
-fidelity) as ``python -m hil bench`` does and reports, as medians over ``--repeats``, the wall time
+Not a test (speed is measured, never asserted in tests). Runs the default experiment as
+``python -m hil bench`` does and reports, as medians over ``--repeats``, the wall time
 outside ``Rig.advance_to`` per SYNC (``master_step_us``, the bench's key) and the run's real-time
 factor. With ``--profile FILE`` one more run is made under cProfile, switched off inside
 ``Rig.advance_to`` so that only the master's side is profiled (read it with pstats, e.g. sorted by
@@ -32,7 +32,7 @@ def main() -> int:
     warm_up()
     steps, master_us, rtf = 0, [], []
     for _ in range(args.repeats):
-        r = experiment("full", args.movements)
+        r = experiment(args.movements)
         steps = r["control_steps"]
         master_us.append(r["master_s"] / steps * 1e6)
         rtf.append(r["realtime_factor"])
@@ -67,7 +67,7 @@ def profile_master(movements: str, path: str) -> None:
     Rig.advance_to = unprofiled  # type: ignore[method-assign]
     try:
         prof.enable()
-        experiment("full", movements)
+        experiment(movements)
         prof.disable()
     finally:
         Rig.advance_to = advance  # type: ignore[method-assign]

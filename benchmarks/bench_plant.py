@@ -1,4 +1,4 @@
-"""How fast the plant runs, path by path, and what the reduced-fidelity mode costs in accuracy.
+"""How fast the plant runs, path by path.
 
     PYTHONPATH=. python benchmarks/bench_plant.py [--repeats 7] [--cycles 1500]
 
@@ -9,13 +9,7 @@ and the as-built robot (inductance and Coulomb friction on), it reports the medi
 * µs per 12 kHz step (one PWM hold interval of 83 µs) and per 16-slice cycle (8 intervals), for
   the reference path (``Plant.step_reference``), the fast path in pure Python and compiled (numba,
   where installed), one ``step`` per interval and one ``step_many`` per cycle;
-* µs per cycle of the reduced-fidelity mode: ``Plant.step_averaged`` (duties averaged over the
-  cycle, one RK4 step of 0.667 ms, positions interpolated at the four resolver instants), and the
-  plain ``Plant.step`` over a cycle on duties the caller has already averaged (a reduced firmware
-  would hand over its 11-bit phase demands / 2048, which is the mean of its SMPVs, errata 19);
 * the plant alone as a multiple of real time (one cycle is 667 µs of robot time);
-* the error of the reduced mode against full fidelity: joint angles and tip over 2 s of square-wave
-  excitation (section 5.2) through the submodulating drive of hil/plant/drive.py;
 * a prototype of a cycle-batched rig loop (two firmwares, no buses): the plant stepped once per
   16-slice cycle with ``step_many`` and the resolver served from the recorded positions, against
   the per-tick loop of hil/rig.py; it checks that both give identical states and reports both
@@ -35,7 +29,7 @@ import numpy as np
 
 from hil.physical import RigParams
 from hil.plant import Plant
-from hil.plant.drive import INTERVAL_S, INTERVALS_PER_CYCLE, run_cycles, square_wave
+from hil.plant.drive import INTERVAL_S, INTERVALS_PER_CYCLE
 from hil.plant.fast import jit_available
 from hil.plant.model import Duties
 
@@ -93,44 +87,7 @@ def bench_paths(p: RigParams, cycles: int, repeats: int) -> dict[str, tuple[floa
 
         us = median_us(many, cycles, repeats)
         out[f"fast, {name}, step_many"] = (us / INTERVALS_PER_CYCLE, us)
-
-        def averaged(plant: Plant = plant) -> None:
-            for s1, s2 in seqs:
-                plant.step_averaged(INTERVAL_S, s1, s2, (0, 2, 4, 6))
-
-        us = median_us(averaged, cycles, repeats)
-        out[f"reduced, {name}, step_averaged"] = (us / INTERVALS_PER_CYCLE, us)
-        means = [(tuple(sum(x) / 8 for x in zip(*s1)), tuple(sum(x) / 8 for x in zip(*s2)))
-                 for s1, s2 in seqs]
-
-        def on_means(plant: Plant = plant, means: list = means) -> None:
-            for m1, m2 in means:
-                plant.step(CYCLE_S, m1, m2)  # type: ignore[arg-type]
-
-        us = median_us(on_means, cycles, repeats)
-        out[f"reduced, {name}, step(cycle, mean duties)"] = (us / INTERVALS_PER_CYCLE, us)
     return out
-
-
-def reduced_error(p: RigParams, levels: tuple[float, float]) -> dict[str, float]:
-    """Reduced vs full fidelity over 2 s of square waves (1 Hz, 1.5 Hz): max errors."""
-    u1, u2 = square_wave(levels[0], 1.0), square_wave(levels[1], 1.5, 1.0)
-    full = run_cycles(Plant(p), 2.0, u1, u2)
-    red = run_cycles(Plant(p), 2.0, u1, u2, reduced=True)
-    L = p.arm.L
-
-    def tip(a: np.ndarray) -> np.ndarray:
-        return np.stack([L * (np.cos(a[:, 1]) + np.cos(a[:, 2])), L * (np.sin(a[:, 1]) + np.sin(a[:, 2]))], 1)
-
-    ends = ~np.isnan(full[:, 3])
-    return {
-        "joint 1 [rad]": float(np.abs(full[:, 1] - red[:, 1]).max()),
-        "joint 2 [rad]": float(np.abs(full[:, 2] - red[:, 2]).max()),
-        "velocity [rad/s]": float(np.abs(full[ends, 3:5] - red[ends, 3:5]).max()),
-        "tip [mm]": float(np.linalg.norm(tip(full) - tip(red), axis=1).max() * 1e3),
-        "joint 1 range [rad]": float(np.ptp(full[:, 1])),
-        "joint 2 range [rad]": float(np.ptp(full[:, 2])),
-    }
 
 
 def batched_rig_prototype(p: RigParams, seconds: float, batched: bool) -> tuple[float, list[float]]:
@@ -204,18 +161,14 @@ def main() -> None:
     ap.add_argument("--cycles", type=int, default=1500, help="16-slice cycles per run (1500 = 1 s)")
     a = ap.parse_args()
     robots = {
-        "design (static motor)": (RigParams.design(), (3000.0, 2000.0)),
-        "as built (inductance, Coulomb)": (dataclasses.replace(RigParams.as_built(), resolver_noise_bits=0),
-                                           (6000.0, 5000.0)),
+        "design (static motor)": RigParams.design(),
+        "as built (inductance, Coulomb)": dataclasses.replace(RigParams.as_built(), resolver_noise_bits=0),
     }
-    for title, (p, levels) in robots.items():
+    for title, p in robots.items():
         print(f"== {title}")
         print(f"   {'path':42s} {'us/step':>9s} {'us/cycle':>9s} {'x real time':>11s}")
         for name, (us_step, us_cycle) in bench_paths(p, a.cycles, a.repeats).items():
             print(f"   {name:42s} {us_step:9.2f} {us_cycle:9.2f} {CYCLE_S * 1e6 / us_cycle:11.1f}")
-        err = reduced_error(p, levels)
-        print("   reduced-fidelity error over 2 s of square waves (max): "
-              + ", ".join(f"{k} {v:.3g}" for k, v in err.items()))
         try:
             speeds = []
             states = []

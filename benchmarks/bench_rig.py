@@ -9,8 +9,7 @@ Not a test (speed is measured, never asserted in tests). Reports, as medians ove
   every firmware and stepping the plant interval by interval (``batched=False``): real-time factor
   and wall time inside the rig per 16-slice cycle;
 * one enabled axis per 16-slice cycle, batched (``axis_fw.batch``) and tick by tick;
-* the plant per cycle: one ``step_many`` of eight intervals, one ``step_averaged`` (reduced
-  fidelity), eight ``step`` calls.
+* the plant per cycle: one ``step_many`` of eight intervals, eight ``step`` calls.
 
 ``python -m hil bench`` gives the figures of docs/performance.md; this script adds the tick-by-tick
 rig for comparison.
@@ -79,7 +78,7 @@ def main() -> None:
     ax = axis_cycle_us(a.repeats)
     pl = plant_cycle_us(a.repeats)
     print(f"one axis per cycle : {ax['batched']:7.1f} us batched, {ax['tick_by_tick']:7.1f} us tick by tick")
-    print(f"plant per cycle    : {pl['full']:7.1f} us step_many, {pl['reduced']:7.1f} us step_averaged, "
+    print(f"plant per cycle    : {pl['batched']:7.1f} us step_many, "
           f"{pl['tick_by_tick']:7.1f} us eight steps")
 
 

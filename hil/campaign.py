@@ -18,7 +18,6 @@ Overrides (``KEY=VALUE``; values are parsed as JSON where they parse, else kept 
 ``as_built``           the as-built robot of chapter 5 (``RigParams.as_built()``) (true/false)
 ``rate``               the master's SYNC (FDC) rate [Hz]
 ``fdc``                the FDC model, ``pd`` or ``vd``
-``fidelity``           ``full`` or ``reduced`` (``hil.rig.Rig``, docs/performance.md)
 ``movements``          the Table 5.5 movements to run, e.g. ``I`` or ``I+III`` (default all)
 ``arm.FIELD``          factor on an ``ArmParams`` field, e.g. ``arm.m2=1.1``
 ``motor.FIELD``        factor on a ``MotorParams`` field, e.g. ``motor.R=1.2``
@@ -46,7 +45,7 @@ from itertools import product
 from typing import Any
 
 from hil.physical import RigParams
-from hil.rig import FIDELITIES, Rig
+from hil.rig import Rig
 from master.experiment import MovementResult
 from master.trajectories import MOVEMENTS, Movement
 
@@ -98,7 +97,7 @@ def refuse_scenario_overrides(keys: Sequence[str]) -> None:
     if bad:
         raise ValueError(f"--set {bad[0]}: not with --scenario (a scenario names its own job and "
                          f"movement); accepted with --scenario: noise_bits, inductance, as_built, "
-                         f"fidelity, arm.FIELD, motor.FIELD")
+                         f"arm.FIELD, motor.FIELD")
 
 
 def run_scenario(path: str, seed: int, overrides: dict[str, Any]) -> tuple[list[MovementResult], float]:
@@ -186,7 +185,7 @@ def grid(scenarios: Sequence[str | None], seeds: Sequence[int],
 # ---------------------------------------------------------------------------------- one run
 _SIMPLE: dict[str, type | tuple[type, ...]] = {
     "noise_bits": int, "inductance": bool, "as_built": bool, "rate": (int, float), "fdc": str,
-    "fidelity": str, "movements": str}
+    "movements": str}
 
 
 def movements(text: str) -> tuple[Movement, ...]:
@@ -208,8 +207,6 @@ def _check_simple(key: str, value: Any) -> None:
         raise ValueError(f"--set fdc: pd or vd, got {value!r}")
     if key == "movements":
         movements(value)
-    if key == "fidelity" and value not in FIDELITIES:
-        raise ValueError(f"--set fidelity: one of {', '.join(FIDELITIES)}, got {value!r}")
 
 
 def check_override(key: str, value: Any) -> None:
@@ -268,17 +265,14 @@ _RUN_LOCK = threading.Lock()
 
 def run_one(spec: RunSpec) -> Row:
     """Run one spec in this process; a failure is a row with ``error`` set, never an exception.
-    Runs in one process go one at a time (a Dask worker with several threads): the fidelity is
-    set for the process, and a run is pure Python, bound by the GIL anyway."""
+    Runs in one process go one at a time (a Dask worker with several threads): a run is pure
+    Python, bound by the GIL anyway."""
     with _RUN_LOCK:
         return _run_one(spec)
 
 
 def _run_one(spec: RunSpec) -> Row:
     overrides = dict(spec.overrides)
-    fidelity = str(overrides.get("fidelity", "full"))
-    before = Rig.default_fidelity
-    Rig.default_fidelity = fidelity  # the session builds its rig with this
     t0 = time.perf_counter()
     try:
         if spec.scenario is None:
@@ -288,8 +282,6 @@ def _run_one(spec: RunSpec) -> Row:
         error = None
     except Exception as exc:  # a failed run is a result (e.g. an axis fault), not a crash
         results, virtual_s, error = [], 0.0, f"{type(exc).__name__}: {exc}"
-    finally:
-        Rig.default_fidelity = before
     wall = time.perf_counter() - t0
     return Row(spec.scenario, spec.seed, overrides,
                {f"{r.name}/{r.scheme}": r.max_tip_error_mm for r in results},

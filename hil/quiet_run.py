@@ -12,7 +12,7 @@ which does what the rig's tick loop does, tick by tick:
 * the plant's PWM intervals with the plant's own compiled RK4 kernel (``hil.plant.fast``): at the
   first even slice of a cycle in the run, every interval of the cycle that ends in the run at
   once (their duties are the front buffer's, fixed until the next slice 0), each added to the
-  plant time (at reduced fidelity a whole cycle is one averaged step, ``Plant.step_averaged``);
+  plant time;
 * at a cycle's end, the hard-stop contacts (``Rig._check_stops``).
 
 It stops before a slice that needs a fresh noise block or that :func:`~axis_fw.quiet_cycle.refuses`,
@@ -83,63 +83,10 @@ def _integrate(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, fo
         t[0] += _H_S
 
 
-@njit_inline
-def _mean(seq: Any, m: Any) -> None:
-    """Each phase's duty averaged over the cycle's eight intervals (``plant.model._mean_duties``),
-    or the stage off."""
-    if seq[0] < 0.0:
-        m[0] = -1.0
-        m[1] = 0.0
-        m[2] = 0.0
-        return
-    for p in range(3):
-        acc = 0.0
-        for j in range(8):
-            acc += seq[3 * j + p]
-        m[p] = acc / 8
-
-
-@njit_inline
-def _averaged(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, foff: float, pos: Any,
-              t: Any) -> None:
-    """Reduced fidelity (``Plant.step_averaged``): the cycle's eight intervals as one RK4 step on
-    the mean duties, the angles after each interval interpolated (cubic Hermite on A and Ȧ at
-    the cycle's ends) into ``pos``."""
-    m1 = np.empty(3)
-    m2 = np.empty(3)
-    _mean(seq1, m1)
-    _mean(seq2, m2)
-    A1 = x[0]
-    A2 = x[1]
-    W1 = x[2]
-    W2 = x[3]
-    H = 8 * _H_S
-    end = np.empty(2)
-    if inductive:
-        INDUCTIVE_JIT(x, k, m1, m2, 1, H, foff, end)
-    else:
-        STATIC_JIT(x, k, m1, m2, 1, H, foff, end)
-    t[0] += 1 * H
-    B1 = x[0]
-    B2 = x[1]
-    V1 = x[2]
-    V2 = x[3]
-    for j in range(8):
-        tt = (j + 1) / 8
-        t2 = tt * tt
-        t3 = tt * tt * tt
-        h00 = 2 * t3 - 3 * t2 + 1
-        h10 = t3 - 2 * t2 + tt
-        h01 = -2 * t3 + 3 * t2
-        h11 = t3 - t2
-        pos[2 * j] = h00 * A1 + h10 * H * W1 + h01 * B1 + h11 * H * V1
-        pos[2 * j + 1] = h00 * A2 + h10 * H * W2 + h01 * B2 + h11 * H * V2
-
-
 @njit
-def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: float,
-            foff_cycle: float, t: Any, fi0: Any, ff0: Any, fi1: Any, ff1: Any, noise0: Any,
-            noise1: Any, io: Any, amp: Any, smpv: Any, sine: Any, stops: Any) -> int:
+def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi0: Any, ff0: Any,
+            fi1: Any, ff1: Any, noise0: Any, noise1: Any, io: Any, amp: Any, smpv: Any, sine: Any,
+            stops: Any) -> int:
     """Up to ``n_max`` quiet slices of both axes (in step); returns how many ran. ``t`` = [plant
     time s], ``io`` = [each resolver's next noise index (2), hard-stop contacts, in a stop now],
     ``amp`` = each resolver's noise amplitude (0: none), ``stops`` = (A1 low, A1 high, q2 low,
@@ -147,10 +94,7 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
 
     At the first even slice of a cycle in the run, the plant integrates every PWM interval of the
     cycle that ends in the run at once (their duties are the front buffer's, fixed until the next
-    slice 0), recording the angles after each, from which the read slices read. ``averaged``
-    (reduced fidelity): a whole cycle is one averaged step (:func:`_averaged`), as the rig's
-    batched cycles do; a cycle that this run could leave part-way (a fresh noise block, the end
-    of a commissioning window) is left whole to the rig."""
+    slice 0), recording the angles after each, from which the read slices read."""
     seq1 = np.empty(24)
     seq2 = np.empty(24)
     pos = np.empty(16)
@@ -171,10 +115,6 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
                 x[:] = x_saved
                 t[0] = t_saved
                 _integrate(inductive, x, k, seq1, seq2, j_end - j_first, foff, pos, t)
-            break
-        if averaged and s == 0 and n_max - done >= 16 and (
-                (amp[0] and io[0] + 4 > len(noise0)) or (amp[1] and io[1] + 4 > len(noise1))
-                or qc.refuses_in_cycle(fi0) or qc.refuses_in_cycle(fi1)):
             break
         r0 = 0
         r1 = 0
@@ -198,10 +138,7 @@ def _slices(n_max: int, inductive: bool, averaged: bool, x: Any, k: Any, foff: f
             _duties(fi1, smpv, j0, j1, seq2)
             x_saved[:] = x
             t_saved = t[0]
-            if averaged and j1 - j0 == 8:
-                _averaged(inductive, x, k, seq1, seq2, foff_cycle, pos, t)
-            else:
-                _integrate(inductive, x, k, seq1, seq2, j1 - j0, foff, pos, t)
+            _integrate(inductive, x, k, seq1, seq2, j1 - j0, foff, pos, t)
             j_first = j0
             j_next = j1
         done += 1
@@ -263,16 +200,15 @@ def run_quiet(rig: Rig, tick: int) -> int:
     if consts is None:  # what stays for the rig's life: noise amplitudes, stops, decay factors
         inductive = plant.inductance
         consts = rig._quiet_consts = (
-            inductive, rig.fidelity == "reduced",
-            plant._foff(_H_S) if inductive else 0.0, plant._foff(8 * _H_S) if inductive else 0.0,
+            inductive, plant._foff(_H_S) if inductive else 0.0,
             np.array([res[0].amplitude, res[1].amplitude], dtype=np.int64), np.array(rig._stops))
-    inductive, averaged, foff, foff_cycle, amp, stops = consts
+    inductive, foff, amp, stops = consts
     done = 0
     while True:
         want = last - now - done
-        done += _slices(want, inductive, averaged, st.x, plant._k_arr, foff, foff_cycle, t,
-                        fi0, ff0, fi1, ff1, res[0].noise_block, res[1].noise_block, io, amp,
-                        qc.SMPV_ARRAY, qc.SINE_ARRAY, stops)
+        done += _slices(want, inductive, st.x, plant._k_arr, foff, t, fi0, ff0, fi1, ff1,
+                        res[0].noise_block, res[1].noise_block, io, amp, qc.SMPV_ARRAY,
+                        qc.SINE_ARRAY, stops)
         if now + done < last or not goes_on:
             break
         # the wake-up at the start of the next tick: frames into the mailboxes

@@ -35,7 +35,6 @@ PLANT_STEP_TICKS: int = 2
 
 #: Function codes an axis transmits on: EMCY, TPDO1 (FEEDBACK), TPDO2 (STATUS), SDO response, heartbeat.
 _AXIS_TX_CODES = (0x080, 0x180, 0x280, 0x580, 0x700)
-FIDELITIES = ("full", "reduced")
 _ALL_INTERVALS = tuple(range(SLICES_PER_CYCLE // PLANT_STEP_TICKS))
 
 
@@ -78,14 +77,10 @@ def _no_wake(now: int) -> None:
 class Rig:
     """Axis firmwares on a plant, each with its own bus."""
 
-    #: the fidelity of rigs built without one (``hil.campaign`` sets it for the runs it makes)
-    default_fidelity: str = "full"
-
     def __init__(self, buses: Sequence[can.BusABC], params: RigParams | None = None, seed: int = 0,
                  node_ids: Sequence[int] = (1, 2), latency_ticks: int = DEFAULT_LATENCY_TICKS,
                  log: Callable[[can.Message], None] | None = None, channel: str = "can0",
-                 bus_model: BusModelHook | None = None, batched: bool = True,
-                 fidelity: str | None = None) -> None:
+                 bus_model: BusModelHook | None = None, batched: bool = True) -> None:
         if len(buses) != len(node_ids):
             raise ValueError("one bus per axis node is needed")
         if len(node_ids) != 2:
@@ -104,11 +99,6 @@ class Rig:
         #: an action), and runs only while the model says that is safe (``batch_safe``)
         self.batched = batched
         self._bus_model = bus_model
-        #: "full": the plant at PWM resolution; "reduced": in batched cycles, the plant steps once
-        #: per cycle on the cycle-mean duties (``Plant.step_averaged``; docs/performance.md)
-        self.fidelity = fidelity if fidelity is not None else Rig.default_fidelity
-        if self.fidelity not in FIDELITIES:
-            raise ValueError(f"fidelity: got {self.fidelity!r}; accepted: {', '.join(FIDELITIES)}")
         #: inside a batched cycle: (the cycle's first tick, (A1, A2) [rad] at the batch's start and
         #: after each interval, the cycle's first interval in the batch)
         self._batch: tuple[int, list[tuple[float, float]], int] | None = None
@@ -261,9 +251,7 @@ class Rig:
         st = plant.state
         saved = (st.x.copy(), st.t_s)
         pos = [(float(saved[0][0]), float(saved[0][1]))]
-        if j1 > j0 and self.fidelity == "reduced" and j1 - j0 == 8:
-            pos += plant.step_averaged(h, plan0, plan1, record=_ALL_INTERVALS)
-        elif j1 > j0:
+        if j1 > j0:
             pos += plant.step_many(h, plan0[j0:j1], plan1[j0:j1], record=_ALL_INTERVALS[:j1 - j0])
             t = saved[1]
             for _ in range(j1 - j0):

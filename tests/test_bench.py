@@ -5,33 +5,30 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from hil.cli import main
 
-FIELDS = ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "plant_cycle_us",
-          "master_step_us", "frame_us")
+FIELDS = ("realtime_factor_full", "axis_cycle_us", "plant_cycle_us", "master_step_us", "frame_us")
 
 
+@pytest.mark.slow
 def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """A short bench (movement I, one repeat): every field present, finite and positive, the
-    machine noted, the tip errors of both fidelities recorded."""
+    machine noted, the run's tip errors recorded."""
     out = tmp_path / "b.json"
     assert main(["bench", "--repeats", "1", "--micro-repeats", "1", "--movements", "I",
-                 "--seeds", "1", "--json", str(out)]) == 0
+                 "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     for k in FIELDS:
         assert isinstance(doc[k], float) and 0 < doc[k] < float("inf"), k
     assert doc["machine"]["cores"] >= 1 and len(doc["machine"]["load_average"]) == 3
-    assert set(doc["tip_error_mm"]["full"]) == {"I/ij", "I/fdc-pd"}
-    assert set(doc["tip_error_mm"]["reduced"]) == {"I/ij", "I/fdc-pd"}
+    assert set(doc["tip_error_mm"]) == {"I/ij", "I/fdc-pd"}
     assert doc["control_steps"] > 100
-    for k in ("tip_error_max_relative_difference", "tip_error_max_relative_difference_1ppm",
-              "tip_error_seed_mean_max_relative_difference"):
-        assert 0 <= doc[k] < 1, k
-    # one seed (seed 0): its mean is seed 0's run, which the timed runs also were
-    assert doc["tip_error_seed_mean_mm"] == doc["tip_error_mm"]
+    assert not any("reduced" in k for k in doc), "the reduced-fidelity mode is gone"
 
 
 def test_bench_rejects_bad_arguments() -> None:
     assert main(["bench", "--repeats", "0"]) == 1
     assert main(["bench", "--movements", "V"]) == 1
-    assert main(["bench", "--seeds", "0"]) == 1
+    assert main(["bench", "--micro-repeats", "0"]) == 1

@@ -139,6 +139,7 @@ def _netns_ok() -> bool:
     return r.returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _netns_ok(), reason="needs root and unshare -n (a private network namespace)")
 def test_two_processes_in_lockstep_over_udp_multicast(tmp_path: Path) -> None:
     """`hil rig --lockstep` and `hil run --external-rig --lockstep` as two processes, over
@@ -163,6 +164,7 @@ def test_two_processes_in_lockstep_over_udp_multicast(tmp_path: Path) -> None:
     assert (tmp_path / "two.log").read_bytes() == one_log.read_bytes()
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _netns_ok(), reason="needs root and unshare -n (a private network namespace)")
 def test_conformance_against_a_rig_in_another_process(tmp_path: Path) -> None:
     """`hil conformance --lockstep` against `hil rig --lockstep` in another process (udp_multicast

@@ -141,6 +141,7 @@ async def test_lockstep_clock_drives_the_rig() -> None:
             b.shutdown()
 
 
+@pytest.mark.slow
 def test_run_meets_table_5_6_acceptance(tmp_path: Path) -> None:
     """`python -m hil run --out DIR` (issue 9, acceptance 1-4): the as-built robot, identified over
     CAN; results.json with the rig's truth beside the master's estimates; the selected Θ within

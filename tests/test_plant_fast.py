@@ -1,4 +1,4 @@
-"""The plant's fast path against its reference path, the batched API and the reduced-fidelity mode.
+"""The plant's fast path against its reference path, and the batched API.
 
 The reference is :meth:`Plant.step_reference`: generic RK4 over ``Plant._deriv``, which evaluates the
 motor per phase (hil/plant/motor.py) and the arm through hil/plant/arm.py. The fast path
@@ -16,7 +16,7 @@ import pytest
 
 from hil.physical import RigParams
 from hil.plant import Plant, fast
-from hil.plant.drive import INTERVAL_S, run_cycles, square_wave
+from hil.plant.drive import INTERVAL_S
 from hil.plant.model import Duties
 
 #: Fast vs reference after 1 s of 12 kHz steps: positions [rad], velocities [rad/s], energies [J].
@@ -176,27 +176,3 @@ def test_state_currents_round_trip() -> None:
     assert dut.state.ib1 == pytest.approx(-0.5, abs=1e-14)
     ic = -1.25 + 0.5
     assert dut.inductive_energy() == pytest.approx(0.5 * dut.motors[0].L * (1.25**2 + 0.25 + ic**2))
-
-
-@pytest.mark.parametrize("case", ["design", "as_built"])
-def test_reduced_fidelity_error_is_below_a_resolver_count(case: str) -> None:
-    """Reduced fidelity (duties averaged per cycle, one RK4 step per 0.667 ms cycle) against full
-    fidelity on 2 s of chapter 5 style square-wave excitation, submodulated as the firmware does:
-    joint angles (at cycle ends and interpolated at the resolver instants) within 1e-4 rad (about
-    one resolver count), tip within 0.05 mm. Measured: about 2e-5 rad and 7 µm (design), 4e-5 rad
-    and 15 µm (as built); see benchmarks/bench_plant.py."""
-    p = CASES[case]
-    lv = (3000, 2000) if case == "design" else (6000, 5000)
-    u1, u2 = square_wave(lv[0], 1.0), square_wave(lv[1], 1.5, 1.0)
-    full = run_cycles(Plant(p), 2.0, u1, u2)
-    red = run_cycles(Plant(p), 2.0, u1, u2, reduced=True)
-    assert np.ptp(full[:, 1]) > 1.0, "the run should move the arm"
-    err = np.abs(full[:, 1:3] - red[:, 1:3]).max()
-    L = p.arm.L
-
-    def tip(a: np.ndarray) -> np.ndarray:
-        return np.stack([L * (np.cos(a[:, 1]) + np.cos(a[:, 2])), L * (np.sin(a[:, 1]) + np.sin(a[:, 2]))], 1)
-
-    tip_err = float(np.linalg.norm(tip(full) - tip(red), axis=1).max())
-    assert err < 1e-4, err
-    assert tip_err < 5e-5, tip_err

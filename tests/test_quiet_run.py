@@ -228,13 +228,12 @@ def test_smpv_codes_cover_the_buffers() -> None:
     assert [SMPV_TABLE[c] for c in fi[qc.FRONT:qc.FRONT + 3]] == fw._smb_front
 
 
-def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch,
-             fidelity: str = "full") -> tuple[bytes, Rig]:
-    path = f"{tmp_path}/{'q' if quiet else 'b'}{fidelity}.log"
+def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch) -> tuple[bytes, Rig]:
+    path = f"{tmp_path}/{'q' if quiet else 'b'}.log"
     rigs: list[Rig] = []
 
     def rig(*a, **k):  # type: ignore[no-untyped-def]
-        rigs.append(Rig(*a, fidelity=fidelity, **k))
+        rigs.append(Rig(*a, **k))
         rigs[-1]._quiet = rigs[-1]._quiet and quiet
         return rigs[-1]
 
@@ -248,6 +247,7 @@ def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch,
         return f.read(), rigs[0]
 
 
+@pytest.mark.slow
 def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """Commissioning, homing, movement II with IJ and FDC: byte-identical logs, and in the run with
@@ -257,18 +257,6 @@ def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
     assert len(a) > 10_000 and a == b
     assert rig_a.quiet_slices == 0
     assert rig_b.quiet_slices > 0.6 * rig_b.now
-
-
-def test_reduced_fidelity_the_same_with_or_without_quiet_slices(
-        tmp_path: object, monkeypatch: pytest.MonkeyPatch) -> None:
-    """Reduced fidelity (a whole cycle is one averaged plant step): the compiled slices give the
-    rig's batched cycles' log byte for byte, and differ from full fidelity."""
-    a, _ = _session(tmp_path, False, monkeypatch, "reduced")
-    b, rig_b = _session(tmp_path, True, monkeypatch, "reduced")
-    assert a == b
-    assert rig_b.quiet_slices > 0.6 * rig_b.now
-    full, _ = _session(tmp_path, True, monkeypatch, "full")
-    assert full != b
 
 
 def test_a_replaced_task_or_tick_is_not_compiled(monkeypatch: pytest.MonkeyPatch) -> None:

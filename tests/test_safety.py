@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import struct
 
+import pytest
 from canopen.profiles.p402 import State402
 
 from axis_fw.board import WATCHDOG_TICKS
@@ -45,6 +46,7 @@ def test_watchdog_trips_when_the_task_table_stops(dut: AxisFirmware) -> None:
     dut.inject_stall(WATCHDOG_TICKS - 2)
     dut.step(WATCHDOG_TICKS)
     assert not dut.board.watchdog_tripped  # a short hiccup is tolerated
+    dut.board.msrc[:] = [m + 40 for m in dut.board.msrc]  # the duties the stalled task left
     dut.inject_stall(WATCHDOG_TICKS + 10)
     dut.step(WATCHDOG_TICKS + 5)
     assert dut.board.watchdog_tripped
@@ -107,15 +109,18 @@ def test_demand_limit(dut: AxisFirmware) -> None:
     assert dut.demand_applied == -500
 
 
-def test_position_limit_stops_outward_demand(dut: AxisFirmware, rdc: FixedRdc) -> None:
-    """Beyond +170 deg (30948 counts, 0x607D:02) an outward demand is blocked, inward allowed."""
+@pytest.mark.parametrize("side", [1, -1], ids=["max", "min"])
+def test_position_limit_stops_outward_demand(dut: AxisFirmware, rdc: FixedRdc, side: int) -> None:
+    """Beyond +170 deg (30948 counts, 0x607D:02) or -170 deg (0x607D:01) an outward demand is
+    blocked, inward allowed."""
     enable(dut, mode=-1)
-    rdc.value = 30948 + 100
+    rdc.value = (side * (30948 + 100)) & 0xFFFF
     dut.step(64)
-    _voltage_demand(dut, 5000, 1)
+    assert dut.position == side * (30948 + 100)
+    _voltage_demand(dut, side * 5000, 1)
     assert dut.demand_applied == 0 and dut.limit_active
-    _voltage_demand(dut, -5000, 2)
-    assert dut.demand_applied == -5000 and not dut.limit_active
+    _voltage_demand(dut, -side * 5000, 2)
+    assert dut.demand_applied == -side * 5000 and not dut.limit_active
 
 
 def test_dangerflag_far_beyond_the_limit_shuts_down(dut: AxisFirmware, rdc: FixedRdc) -> None:

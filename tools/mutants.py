@@ -83,10 +83,10 @@ def load(catalogue: Path, root: Path) -> list[Mutant]:
     where = str(catalogue)
     try:
         doc = tomllib.loads(catalogue.read_text(encoding="utf-8"))
-    except OSError as e:
-        raise CatalogueError(f"{where}: cannot read: {e.strerror}") from None
-    except tomllib.TOMLDecodeError as e:
-        raise CatalogueError(f"{where}: not TOML: {e}") from None
+    except OSError as exc:
+        raise CatalogueError(f"{where}: cannot read: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise CatalogueError(f"{where}: not TOML: {exc}") from None
     extra = set(doc) - {"mutant"}
     if extra:
         raise CatalogueError(f"{where}: unknown top-level key(s) {', '.join(sorted(extra))}; "
@@ -97,6 +97,8 @@ def load(catalogue: Path, root: Path) -> list[Mutant]:
     out: list[Mutant] = []
     seen: set[str] = set()
     for n, e in enumerate(entries, 1):
+        if not isinstance(e, dict):
+            raise CatalogueError(f"{where}: mutant #{n}: not a table")
         name = f"mutant #{n}" + (f" {e['id']!r}" if isinstance(e.get("id"), str) else "")
         missing = [k for k in KEYS if k not in e]
         unknown = sorted(set(e) - set(KEYS))

@@ -1,4 +1,4 @@
-"""``bench``: how fast the emulation runs, at full and reduced fidelity, and what each part costs.
+"""``bench``: how fast the emulation runs, and what each part costs.
 
 Every figure is the median of ``--repeats`` runs; the machine and its load are noted. Speed is
 measured here and never asserted in tests (docs/performance.md says how to read the figures).
@@ -38,25 +38,22 @@ CYCLE_S = SLICES_PER_CYCLE * TICK_S
 def register(sub: Any) -> None:
     p = sub.add_parser("bench", help=help_of("bench"),
                        description="Measure the real-time factor of the default experiment in "
-                       "lockstep at full and at reduced fidelity, and the cost of each part (axis "
+                       "lockstep, and the cost of each part (axis "
                        "cycle, plant cycle, master step, bus-model frame): medians of several runs, "
                        "with the machine noted. See docs/performance.md.")
     p.add_argument("--json", dest="json_path", default=None,
                    help="write the figures as JSON (default none)")
     p.add_argument("--repeats", type=int, default=5,
-                   help="runs of the default experiment per fidelity (default 5; medians)")
+                   help="runs of the default experiment (default 5; medians)")
     p.add_argument("--micro-repeats", type=int, default=5,
                    help="repeats of each per-part micro-benchmark (default 5; medians)")
-    p.add_argument("--seeds", type=int, default=8,
-                   help="seeds 0..N-1 of both fidelities for the tip errors' mean over seeds "
-                   "(default 8)")
     p.add_argument("--movements", default="I+II+III+IV",
                    help="the Table 5.5 movements of the experiment (default all: the default run)")
     p.set_defaults(func=run)
 
 
 # ------------------------------------------------------------------------------ the experiment
-def experiment(fidelity: str, movements: str = "I+II+III+IV", seed: int = 0) -> dict[str, Any]:
+def experiment(movements: str = "I+II+III+IV", seed: int = 0) -> dict[str, Any]:
     """One default experiment in lockstep: its real-time factor, and the wall time split between
     the rig (inside ``Rig.advance_to``) and the rest (the master, asyncio, python-can)."""
     rig_s = [0.0]
@@ -75,12 +72,12 @@ def experiment(fidelity: str, movements: str = "I+II+III+IV", seed: int = 0) -> 
     Rig.advance_to = timed_advance  # type: ignore[method-assign]
     Master.sync = counted_sync  # type: ignore[method-assign]
     try:
-        row = run_one(RunSpec(None, (("fidelity", fidelity), ("movements", movements)), seed))
+        row = run_one(RunSpec(None, (("movements", movements),), seed))
     finally:
         Rig.advance_to = advance  # type: ignore[method-assign]
         Master.sync = sync  # type: ignore[method-assign]
     if row.error:
-        raise RuntimeError(f"the default experiment failed at {fidelity} fidelity: {row.error}")
+        raise RuntimeError(f"the default experiment failed: {row.error}")
     return {"realtime_factor": row.virtual_s / row.wall_s, "wall_s": row.wall_s,
             "virtual_s": row.virtual_s, "rig_s": rig_s[0], "master_s": row.wall_s - rig_s[0],
             "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm}
@@ -107,40 +104,6 @@ def quiet_cycle_us(movements: str = "I") -> dict[str, float]:
         quiet_run._slices = kernel
     return {"us": quiet[0] / max(1, quiet[1]) * SLICES_PER_CYCLE * 1e6,
             "share": quiet[1] / (row.virtual_s / TICK_S)}
-
-
-def max_relative_difference(ref: dict[str, float], other: dict[str, float]) -> float:
-    """The largest |other - ref| / ref over ``ref``'s keys (tip errors by movement/scheme)."""
-    return max(abs(other[k] - v) / v for k, v in ref.items())
-
-
-def perturbed_tip_difference(full: dict[str, float], movements: str, seed: int = 0) -> float:
-    """How much the tip errors move for a change far below the reduced mode's: the largest
-    relative difference between the full-fidelity run's tip errors (``full``) and those of a
-    full-fidelity run whose shoulder inertia I1 (Table 3.1) is one part per million larger. The
-    FDC errors are a few resolver counts at the tip, so their maxima move by whole counts as soon
-    as any reading rounds the other way; this is the yardstick for
-    ``tip_error_max_relative_difference``."""
-    row = run_one(RunSpec(None, (("arm.I1", 1.0 + 1e-6), ("movements", movements)), seed))
-    if row.error:
-        raise RuntimeError(f"the perturbed experiment failed: {row.error}")
-    return max_relative_difference(full, row.tip_error_mm)
-
-
-def seed_mean_tips(movements: str, seeds: int) -> dict[str, dict[str, float]]:
-    """Per fidelity, each tip error's mean over seeds 0..``seeds``-1 [mm]: a figure that one
-    reading rounding the other way does not flip, as it flips the maxima of one run
-    (:func:`perturbed_tip_difference`)."""
-    means: dict[str, dict[str, float]] = {}
-    for fid in ("full", "reduced"):
-        rows = [run_one(RunSpec(None, (("fidelity", fid), ("movements", movements)), s))
-                for s in range(seeds)]
-        failed = [f"seed {r.seed}: {r.error}" for r in rows if r.error]
-        if failed:
-            raise RuntimeError(f"the experiment failed at {fid} fidelity: {'; '.join(failed)}")
-        means[fid] = {k: statistics.fmean(r.tip_error_mm[k] for r in rows)
-                      for k in rows[0].tip_error_mm}
-    return means
 
 
 # ------------------------------------------------------------------------------ the parts
@@ -227,8 +190,8 @@ def axis_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
 
 
 def plant_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
-    """us per 16-slice cycle of the plant: eight PWM intervals in one ``step_many`` (full
-    fidelity), one ``step_averaged`` (reduced), eight ``step`` calls (the tick-by-tick rig)."""
+    """us per 16-slice cycle of the plant: eight PWM intervals in one ``step_many`` (the batched
+    rig), eight ``step`` calls (the tick-by-tick rig)."""
     p = Plant(RigParams())
     h = PLANT_STEP_TICKS * TICK_S
     seqs = [[(0.5 + 0.05 * ((k + j) % 7) / 7, 0.5, 0.45) for j in range(8)] for k in range(64)]
@@ -240,20 +203,13 @@ def plant_cycle_us(repeats: int, cycles: int = 3000) -> dict[str, float]:
             p.step_many(h, s, s, record=rec)
         return cycles
 
-    def averaged() -> int:
-        for k in range(cycles):
-            s = seqs[k & 63]
-            p.step_averaged(h, s, s, record=rec)
-        return cycles
-
     def stepped() -> int:
         for k in range(cycles):
             for d in seqs[k & 63]:
                 p.step(h, d, d)
         return cycles
 
-    return {"full": _median_us(many, repeats), "reduced": _median_us(averaged, repeats),
-            "tick_by_tick": _median_us(stepped, repeats)}
+    return {"batched": _median_us(many, repeats), "tick_by_tick": _median_us(stepped, repeats)}
 
 
 def frame_us(repeats: int) -> float:
@@ -284,67 +240,48 @@ def machine() -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     if args.repeats < 1 or args.micro_repeats < 1:
         raise ValueError("--repeats and --micro-repeats must be >= 1")
-    if args.seeds < 1:
-        raise ValueError(f"--seeds: must be >= 1, got {args.seeds}")
     check_override("movements", args.movements)
     t_start = time.perf_counter()
     doc: dict[str, Any] = {"machine": machine()}
     warm = Plant(RigParams())  # load the compiled plant kernel once, as any long process would
     warm.step(PLANT_STEP_TICKS * TICK_S, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
     doc["warm_up_s"] = time.perf_counter() - t_start
-    runs: dict[str, list[dict[str, Any]]] = {"full": [], "reduced": []}
-    for _ in range(args.repeats):  # interleaved, so that load changes hit both alike
-        for fid in ("full", "reduced"):
-            r = experiment(fid, args.movements)
-            runs[fid].append(r)
-            print(f"  {fid:<8} {r['virtual_s']:.1f} s of robot time in {r['wall_s']:.2f} s "
-                  f"({r['realtime_factor']:.1f}x)", file=sys.stderr)
-    med = {fid: {k: statistics.median(r[k] for r in rs)
-                 for k in ("realtime_factor", "wall_s", "rig_s", "master_s", "virtual_s")}
-           for fid, rs in runs.items()}
-    steps = runs["full"][0]["control_steps"]
-    tips = {fid: runs[fid][0]["tip_error_mm"] for fid in runs}
-    rel = max_relative_difference(tips["full"], tips["reduced"])
-    sens = perturbed_tip_difference(tips["full"], args.movements)
-    means = seed_mean_tips(args.movements, args.seeds)
-    rel_means = max_relative_difference(means["full"], means["reduced"])
+    runs: list[dict[str, Any]] = []
+    for _ in range(args.repeats):
+        r = experiment(args.movements)
+        runs.append(r)
+        print(f"  {r['virtual_s']:.1f} s of robot time in {r['wall_s']:.2f} s "
+              f"({r['realtime_factor']:.1f}x)", file=sys.stderr)
+    med = {k: statistics.median(r[k] for r in runs)
+           for k in ("realtime_factor", "wall_s", "rig_s", "master_s", "virtual_s")}
+    steps = runs[0]["control_steps"]
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
-    cycles = med["full"]["virtual_s"] / CYCLE_S
+    cycles = med["virtual_s"] / CYCLE_S
     q = quiet_cycle_us()
     doc.update({
-        "realtime_factor_full": med["full"]["realtime_factor"],
-        "realtime_factor_reduced": med["reduced"]["realtime_factor"],
+        "realtime_factor_full": med["realtime_factor"],
         "axis_cycle_us": ax["compiled"],
         "axis_cycle_us_batched": ax["batched"],
         "axis_cycle_us_tick_by_tick": ax["tick_by_tick"],
         "quiet_cycle_us": q["us"],
         "quiet_slice_share": q["share"],
-        "plant_cycle_us": pl["full"],
-        "plant_cycle_us_reduced": pl["reduced"],
+        "plant_cycle_us": pl["batched"],
         "plant_cycle_us_tick_by_tick": pl["tick_by_tick"],
-        "master_step_us": med["full"]["master_s"] / steps * 1e6,
-        "rig_cycle_us": med["full"]["rig_s"] / cycles * 1e6,
+        "master_step_us": med["master_s"] / steps * 1e6,
+        "rig_cycle_us": med["rig_s"] / cycles * 1e6,
         "frame_us": frame_us(args.micro_repeats),
         "control_steps": steps,
         "experiment": med,
-        "tip_error_mm": tips,
-        "tip_error_max_relative_difference": rel,
-        "tip_error_max_relative_difference_1ppm": sens,
-        "tip_error_seed_mean_mm": means,
-        "tip_error_seed_mean_max_relative_difference": rel_means,
-        "seeds": args.seeds,
+        "tip_error_mm": runs[0]["tip_error_mm"],
         "movements": args.movements,
         "repeats": args.repeats,
         "micro_repeats": args.micro_repeats,
     })
     doc["machine"]["load_average_end"] = list(os.getloadavg())
     doc["bench_wall_s"] = time.perf_counter() - t_start
-    for k in ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "quiet_cycle_us",
-              "plant_cycle_us",
-              "rig_cycle_us", "master_step_us", "frame_us", "tip_error_max_relative_difference",
-              "tip_error_max_relative_difference_1ppm",
-              "tip_error_seed_mean_max_relative_difference"):
+    for k in ("realtime_factor_full", "axis_cycle_us", "quiet_cycle_us", "plant_cycle_us",
+              "rig_cycle_us", "master_step_us", "frame_us"):
         print(f"{k:<40} {doc[k]:10.3f}")
     if args.json_path:
         with open(args.json_path, "w") as f:

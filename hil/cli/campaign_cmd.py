@@ -22,7 +22,7 @@ def register(sub: Any) -> None:
                    help="a scenario file (repeatable; default: the default experiment)")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=V1,V2",
                    help="a parameter and its values (repeatable): noise_bits, inductance, as_built, "
-                        "rate, fdc, fidelity, arm.FIELD, motor.FIELD (factors) (default none)")
+                        "rate, fdc, arm.FIELD, motor.FIELD (factors) (default none)")
     p.add_argument("--workers", type=int, default=None,
                    help="local worker processes (default: every core; 1 = in this process)")
     p.add_argument("--dask", dest="dask_address", default=None, metavar="ADDRESS",

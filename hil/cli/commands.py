@@ -12,7 +12,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "conformance": ("conformance_cmd",
                     "check a node against the protocol (SPEC.md): CiA 301, CiA 402, timing"),
     "scenarios": ("scenarios_cmd", "list the fault scenarios (run one: run --scenario PATH)"),
-    "bench": ("bench_cmd", "real-time factors (full and reduced fidelity) and per-part costs"),
+    "bench": ("bench_cmd", "real-time factors and per-part costs"),
     "campaign": ("campaign_cmd", "run a grid of seeded runs on every core or a Dask cluster"),
 }
 

@@ -18,7 +18,7 @@ that each stage costs a few dozen scalar operations and no Python call:
   the design) is far inside RK4's stability region at the 83 µs PWM hold interval.
 * Power stage off (duties None): no torque and no power; the currents decay as in the reference
   path (time constant 0.1 ms), as one factor per interval: RK4's own factor where RK4 is stable,
-  else the exact exponential (long steps of the reduced-fidelity mode).
+  else the exact exponential (steps longer than 1.5 time constants).
 
 The kernels take plain sequences (``x`` state, ``k`` constants, ``seq`` per-interval coefficients,
 ``pos`` positions out) so the same source runs compiled by numba or, as the compiled kernels'

@@ -4,14 +4,12 @@ The rig holds the PWM duties constant between firmware writes (every two MSRC ti
 :meth:`Plant.step` over each such interval. Energy flows are integrated alongside the state so the
 balance  E_in = ΔKE + ΔE_L + E_copper + E_friction + E_stops  can be checked.
 
-Three ways to advance the plant, all classical RK4 over each constant-duty interval:
+Two ways to advance the plant, both classical RK4 over each constant-duty interval:
 
 * :meth:`Plant.step` / :meth:`Plant.step_many`: the fast path (hil/plant/fast.py), one call per
   interval or per run of intervals (e.g. the eight PWM hold intervals of a 16-slice cycle).
 * :meth:`Plant.step_reference`: the generic path through :meth:`Plant._deriv` (the motor and arm
   classes, per phase); the fast path is tested against it (tests/test_plant_fast.py).
-* :meth:`Plant.step_averaged`: reduced fidelity for long sweeps: the phase voltages averaged over a
-  run of intervals (a cycle), one RK4 step over the whole run; positions inside it interpolated.
 
 The fast path runs compiled by numba (a dependency), or as plain Python with ``jit=False`` or
 HIL_PLANT_JIT=0 in the environment (the same source: the compiled kernels' reference). Both give
@@ -27,14 +25,6 @@ slice 0, call ``step_many(h, eight_sets_1, eight_sets_2, record=(0, 2, 4, 6))`` 
 the four readings with :meth:`Plant.read_resolver_at` from the recorded positions (same noise
 stream), and, if ``board.duties()`` at an odd tick differs from the planned set, :meth:`Plant.restore`
 a :meth:`Plant.snapshot` taken at the cycle start and replay the intervals one by one.
-
-Reduced fidelity. ``step_averaged`` stands for a cycle of PWM intervals with one RK4 step of
-h = 16 ticks = 0.667 ms on the cycle-mean duties (the mean of the eight SMPVs is the 11-bit phase
-demand, Table 5.2, errata 19). Against full fidelity, over 2 s of square-wave excitation (1 Hz and
-1.5 Hz, section 5.2) through the submodulating drive of hil/plant/drive.py, the joint angles differ
-by at most 2e-5 rad (design robot, 3000/2000 counts) and 4.4e-5 rad (as built, 6000/5000 counts),
-about half a resolver count, and the tip by at most 7 µm and 15 µm (benchmarks/bench_plant.py).
-Off stages: a motor that is off in any interval of the run is off for the whole run.
 """
 
 from __future__ import annotations
@@ -326,41 +316,6 @@ class Plant:
             return []
         p = pos[:2 * n].tolist() if self._jit_kernel is not None else pos
         return [(p[2 * j], p[2 * j + 1]) for j in record]
-
-    def step_averaged(self, h: float, duties1: Sequence[Duties], duties2: Sequence[Duties],
-                      record: Sequence[int] = ()) -> list[tuple[float, float]]:
-        """Reduced fidelity: one RK4 step over the whole run of ``len(duties1)`` intervals of ``h``,
-        with each phase's duty averaged over the run (a motor whose stage is off in any interval is
-        off for the run). Positions at the end of the intervals in ``record`` are interpolated
-        (cubic Hermite on A and Ȧ at the ends of the run). The error this introduces against
-        :meth:`step_many` is measured in benchmarks/bench_plant.py and tests/test_plant_fast.py."""
-        n = len(duties1)
-        if len(duties2) != n:
-            raise ValueError(f"duties1 has {n} intervals, duties2 {len(duties2)}")
-        s = self.state
-        A1, A2, W1, W2 = s.A1, s.A2, s.W1, s.W2
-        H = n * h
-        self._run(H, (_mean_duties(duties1),), (_mean_duties(duties2),))
-        out: list[tuple[float, float]] = []
-        if not record:
-            return out
-        B1, B2, V1, V2 = s.A1, s.A2, s.W1, s.W2
-        for j in record:
-            t = (j + 1) / n
-            t2, t3 = t * t, t * t * t
-            h00, h10, h01, h11 = 2 * t3 - 3 * t2 + 1, t3 - 2 * t2 + t, -2 * t3 + 3 * t2, t3 - t2
-            out.append((h00 * A1 + h10 * H * W1 + h01 * B1 + h11 * H * V1,
-                        h00 * A2 + h10 * H * W2 + h01 * B2 + h11 * H * V2))
-        return out
-
-
-def _mean_duties(seq: Sequence[Duties]) -> Duties:
-    """Per-phase mean of a run of duties; None if the stage is off in any interval."""
-    if None in seq:
-        return None
-    n = len(seq)
-    a, b, c = map(sum, zip(*seq))
-    return (a / n, b / n, c / n)
 
 
 def _jit_kernels() -> list[fast.Kernel | None]:

@@ -16,7 +16,7 @@ from hil.plant import Plant
 from hil.rig import Rig
 from master.clock import FINE_SLEEP_S
 from master.gc_pacing import GcPacing
-from master.rtstats import RtStats
+from master.rtstats import RtStats, WorkMeter
 from protocol.errors import ClockOverrunError
 from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
 
@@ -41,7 +41,8 @@ class RealTimeClock:
     """The rig advanced in small chunks, paced to the wall clock.
 
     :attr:`stats` keeps the rig's side of the measurements: the lag behind the wall clock after
-    each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind.
+    each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind,
+    the host's or the emulation's own work (:attr:`meter`, ``master.rtstats.WorkMeter``).
     Within ``with clock.paced():`` the garbage collector runs only in the time the clock would
     sleep (:mod:`master.gc_pacing`).
     """
@@ -53,6 +54,7 @@ class RealTimeClock:
         self.max_lag_s = max_lag_s
         self.deadline_s = deadline_s
         self.stats = RtStats()
+        self.meter = WorkMeter()
         self.gc = GcPacing()
         # load the plant's compiled kernels (numba: from its disk cache, or compiled) before the
         # clock starts, on a throwaway plant: the first step would otherwise be ~1 s late
@@ -68,6 +70,7 @@ class RealTimeClock:
         present time once the collector's start-up collection is done."""
         with self.gc:
             self._t0 = time.monotonic() - self.rig.now * TICK_S
+            self.meter.on_time(self.now())
             yield
 
     def wall_s(self) -> float:
@@ -82,7 +85,7 @@ class RealTimeClock:
             lag = (time.monotonic() - self._t0) - self.now()
             self.stats.lag(max(0.0, lag))
             if lag > self.deadline_s:
-                self.stats.missed_deadlines += 1
+                self.stats.miss(self.meter.overrun_s(self.now()) > self.deadline_s)
             if lag > self.max_lag_s:
                 raise ClockOverrunError(
                     f"Simulation too slow for real time: {lag * 1000:.1f} ms behind the wall clock"
@@ -96,4 +99,6 @@ class RealTimeClock:
                 ahead = self.now() - (time.monotonic() - self._t0)
             if ahead > 0:
                 time.sleep(ahead)  # the last stretch precisely (epoll waits whole milliseconds)
+            if lag < 0:  # it slept until the rig's present time: on time from here
+                self.meter.on_time(self.now())
             await asyncio.sleep(0)

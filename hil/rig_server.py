@@ -60,6 +60,7 @@ class LatencyTap:
         self.time_scale = time_scale
         self._feedback_ids = {_FEEDBACK_BASE + n for n in node_ids}
         self._sync_wall: float | None = None
+        self._sync_cpu = 0.0  # the process's CPU time when the SYNC arrived [s]
         self._answered: set[int] = set()
 
     def __call__(self, msg: can.Message) -> None:
@@ -68,13 +69,16 @@ class LatencyTap:
         cid = msg.arbitration_id
         if cid == _SYNC_ID:
             self._sync_wall = time.monotonic()
+            self._sync_cpu = time.process_time()
             self._answered.clear()
         elif cid in self._feedback_ids and self._sync_wall is not None and cid not in self._answered:
             self._answered.add(cid)
             latency = (time.monotonic() - self._sync_wall) * self.time_scale
             self.stats.latency_s.append(latency)
             if latency > self.deadline_s:
-                self.stats.missed_deadlines += 1
+                # the rig's own work if its CPU time from the SYNC to this FEEDBACK alone overran
+                work_s = (time.process_time() - self._sync_cpu) * self.time_scale
+                self.stats.miss(work_s > self.deadline_s)
 
 
 def _filenos(buses: list[can.BusABC]) -> list[int] | None:

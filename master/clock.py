@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from typing import Protocol
 
 from master.gc_pacing import GcPacing
+from master.rtstats import WorkMeter
 
 
 class Clock(Protocol):
@@ -40,6 +41,8 @@ class WallClock:
         self._t0 = time.monotonic()
         #: the garbage collector in idle time only, while entered (:mod:`master.gc_pacing`)
         self.gc = GcPacing()
+        #: whose a missed deadline is (``master.rtstats.WorkMeter``): on time after each sleep
+        self.meter = WorkMeter(time_scale)
 
     def now(self) -> float:
         return (time.monotonic() - self._t0) * self.time_scale
@@ -50,6 +53,7 @@ class WallClock:
         collector's start-up collection is done."""
         with self.gc:
             self._t0 = time.monotonic()
+            self.meter.on_time(0.0)
             yield
 
     def wall_s(self) -> float:
@@ -58,6 +62,7 @@ class WallClock:
 
     async def sleep_until(self, t_s: float) -> None:
         delay = (t_s - self.now()) / self.time_scale
+        slept = delay > 0
         if delay > 0:
             self.gc.idle(delay)
             delay = (t_s - self.now()) / self.time_scale
@@ -66,4 +71,6 @@ class WallClock:
             delay = (t_s - self.now()) / self.time_scale
         if delay > 0:
             time.sleep(delay)
+        if slept:
+            self.meter.on_time(t_s)
         await asyncio.sleep(0)

@@ -29,7 +29,7 @@ import can
 import canopen
 
 from master.clock import Clock
-from master.rtstats import RtStats
+from master.rtstats import RtStats, WorkMeter
 from master.sdo_client import SdoClient
 from protocol import messages as m
 from protocol.cia402 import (
@@ -438,7 +438,7 @@ class Master:
         await self.sleep_until(self.sync_time_s + self.feedback_window_s)
         fb = self._feedback.pop(counter, {})
         if self.rt is not None and len(fb) < len(self.axes):
-            self.rt.missed_deadlines += 1
+            self._missed(self.sync_time_s + self.feedback_window_s)
         self._feedback.clear()
         for nid, f in fb.items():
             if drive_state_of(f.statusword) in _FAULTY:
@@ -513,12 +513,21 @@ class Master:
         late = wall - t_grid
         self.rt.lag(max(0.0, late))
         if late > self.feedback_window_s:
-            self.rt.missed_deadlines += 1
+            self._missed(t_grid)
         last = self._last_sync_wall
         if (last is not None and counter == last[0] % SYNC_OVERFLOW + 1
                 and abs(t_grid - last[1] - self.period_s) < 1e-9):
             self.rt.jitter_s.append(wall - last[2] - self.period_s)
         self._last_sync_wall = (counter, t_grid, wall)
+
+    def _missed(self, deadline_s: float) -> None:
+        """A deadline at ``deadline_s`` missed: the master's own work if its CPU time alone
+        overran the feedback window (the clock's ``meter``, ``rtstats.WorkMeter``), else the
+        host's (woken late, preempted, or the axes' answers late)."""
+        assert self.rt is not None
+        meter = getattr(self.clock, "meter", None)
+        self.rt.miss(isinstance(meter, WorkMeter)
+                     and meter.overrun_s(deadline_s) > self.feedback_window_s)
 
     def _last_fault(self, nid: int) -> int | None:
         """The fault of the axis's last fault EMCY; None if none came (lost on the bus)."""

@@ -231,6 +231,8 @@ def _rt_stats(mst: Master | None) -> RtStats | None:
     rig_stats = getattr(mst.clock, "stats", None)
     if isinstance(rig_stats, RtStats):
         rt = RtStats(missed_deadlines=rt.missed_deadlines + rig_stats.missed_deadlines,
+                     missed_host=rt.missed_host + rig_stats.missed_host,
+                     missed_work=rt.missed_work + rig_stats.missed_work,
                      latency_s=rt.latency_s, jitter_s=rt.jitter_s, lag_s=rt.lag_s + rig_stats.lag_s,
                      max_lag_s=max(rt.max_lag_s, rig_stats.max_lag_s))
     return rt

@@ -60,8 +60,8 @@ class Calibrator:
     def _step_angle(self) -> int:
         return CAL_ANGLES[min(self.step, len(CAL_ANGLES) - 1)]
 
-    def update(self, position16: int, position_unwrapped: int) -> None:
-        """Advance by one cycle given the filtered position."""
+    def update(self, position16: int) -> None:
+        """Advance by one cycle given the filtered position (the 16-bit resolver angle)."""
         if self.done:
             return
         self.cycles += 1

@@ -61,9 +61,6 @@ FF = N_FF
 #: What Application does (``fi[KIND]``): demand 0, profile position, cyclic voltage, RotOffset
 #: commissioning.
 KIND_ZERO, KIND_PROFILE, KIND_CYCLIC, KIND_CALIBRATE = 0, 1, 2, 3
-#: Slices (within the cycle) of the four resolver readings; each reads the position after the PWM
-#: interval before it (interval = slice // 2; ``hil.rig``).
-READ_INTERVALS: tuple[int, ...] = (0, 2, 4, 6)
 
 #: Table 5.2's SMPVs of every 11-bit code, as an array [code, set].
 SMPV_ARRAY: Any = np.array(SMPV_TABLE, dtype=np.int64)

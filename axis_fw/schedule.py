@@ -35,10 +35,6 @@ SLICE_TABLE: tuple[tuple[str, ...], ...] = (
     ("set_limits", "phase_demands"),  # 15
 )
 
-#: Tasks that precede every slice's group.
-EVERY_SLICE: tuple[str, ...] = ("sequencer", "safety")
-
-
 def slices_running(task: str) -> tuple[int, ...]:
     """The slices in which ``task`` runs."""
     return tuple(i for i, group in enumerate(SLICE_TABLE) if task in group)

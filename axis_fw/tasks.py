@@ -33,9 +33,9 @@ class CycleConfig(NamedTuple):
     (``ObjectStore.version``): none has a read hook, so the values are what ``store.get`` gives."""
 
     demand_limit: int  #: 0x2001 [counts]
-    soft_min: int  #: 0x2003:01 [counts]
-    soft_max: int  #: 0x2003:02 [counts]
-    danger_margin: int  #: 0x2004 [counts]
+    soft_min: int  #: 0x607D:01 [counts]
+    soft_max: int  #: 0x607D:02 [counts]
+    danger_margin: int  #: 0x2002 [counts]
     rot_offset: int  #: RotOffset [counts]
     cal_demand: int  #: commissioning demand [counts]
     following_window: int  #: [counts]
@@ -204,7 +204,7 @@ def application(fw: AxisFirmware) -> None:
         fw.demand_request = fw.cyclic.voltage
     elif mode is Mode.COMMISSIONING and fw.calibrator is not None:
         cal = fw.calibrator
-        cal.update(fw.position16, fw.position)
+        cal.update(fw.position16)
         fw._fixed_angle = cal.angle16
         if cal.done:
             fw._fixed_angle = None

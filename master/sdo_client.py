@@ -97,13 +97,12 @@ class SdoClient:
     async def upload(self, index: int, subindex: int = 0, timeout_s: float = 0.1) -> bytes:
         """Read an object's bytes (expedited or segmented, as the server chooses)."""
         async with self._lock:
-            return await self._run(index, subindex, timeout_s, self._upload(index, subindex, timeout_s))
+            return await self._run(index, subindex, self._upload(index, subindex, timeout_s))
 
     async def download(self, index: int, subindex: int, data: bytes, timeout_s: float = 0.1) -> None:
         """Write an object's bytes: expedited for 1..4 bytes, segmented otherwise."""
         async with self._lock:
-            await self._run(index, subindex, timeout_s,
-                            self._download(index, subindex, bytes(data), timeout_s))
+            await self._run(index, subindex, self._download(index, subindex, bytes(data), timeout_s))
 
     # -------------------------------------------------------------- typed values
     async def read(self, index: int, subindex: int = 0, timeout_s: float = 0.1) -> Value:
@@ -128,8 +127,7 @@ class SdoClient:
         await self.download(index, subindex, data, timeout_s)
 
     # -------------------------------------------------------------- transfers
-    async def _run(self, index: int, subindex: int, timeout_s: float,
-                   transfer: Awaitable[bytes | None]) -> bytes:
+    async def _run(self, index: int, subindex: int, transfer: Awaitable[bytes | None]) -> bytes:
         try:
             result = await transfer
         except _Refused as exc:
@@ -153,7 +151,9 @@ class SdoClient:
             self._expect_segment(resp, SCS_UPLOAD_SEGMENT, toggle)
             value += resp[1:8 - unused_bytes(resp[0])]
             if len(value) > (MAX_SEGMENTED_BYTES if size is None else size):
-                raise _Refused(ABORT_LENGTH, f"segments carry more than the {size} bytes announced")
+                raise _Refused(ABORT_LENGTH, f"segments carry more than the {size} bytes announced"
+                               if size is not None else f"segments carry more than "
+                               f"{MAX_SEGMENTED_BYTES} bytes (no size announced)")
             if resp[0] & LAST_SEGMENT_BIT:
                 break
             toggle ^= 1

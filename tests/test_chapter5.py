@@ -9,8 +9,8 @@ import math
 import numpy as np
 import pytest
 
+from hil.chapter5_session import run_chapter5_session
 from hil.physical import RigParams, true_theta
-from hil.report.run import run_chapter5_session
 from hil.session import SessionConfig
 from master import ij_tuning
 from master.chapter5 import Chapter5Config, select

@@ -148,8 +148,8 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     """The chapter-5 job in this process, with its report."""
     # here, not at the top: the report and the identification (SciPy's statistics) cost a
     # second to import, which the movements job (a master in the CI's VM) need not pay
+    from hil.chapter5_session import run_chapter5_session
     from hil.report import output, results
-    from hil.report.run import run_chapter5_session
     from master.chapter5 import Chapter5Config
 
     rate = args.rate

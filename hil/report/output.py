@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import can
 
 from hil.report import markdown, results
-from hil.report.run import RunOutcome
+
+if TYPE_CHECKING:
+    from hil.chapter5_session import RunOutcome
 
 #: The CAN log the session writes (candump), and its Vector ASC copy.
 LOG_NAME = "can.log"

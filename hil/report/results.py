@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hil.report.run import RunOutcome
+if TYPE_CHECKING:
+    from hil.chapter5_session import RunOutcome
+
 
 
 def theta_error_pct(theta: Any, truth: Any) -> list[float]:

@@ -1,4 +1,5 @@
-"""Run the chapter-5 job on a session, with the rig's truth gathered beside the master's results.
+"""Run the chapter-5 job on a session (``hil.session``), with the rig's truth gathered beside the
+master's results; the report (``hil.report``) reads the :class:`RunOutcome`.
 
 The master (``master.chapter5``) never sees the rig: the job returns what it found, and this module
 adds what only the emulated world knows (its lumped Θ, ``hil.physical.true_theta``, and its count of

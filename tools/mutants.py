@@ -177,12 +177,15 @@ def sync_tree(root: Path, files: list[str], dest: Path) -> None:
 
 
 @contextmanager
-def scratch_base(root: Path) -> Iterator[Path]:
-    """The directory holding the workers' scratch copies and numba's cache: the same path for
-    the same tree from run to run, or a fresh one while another run holds it."""
-    key = hashlib.sha1(str(root.resolve()).encode()).hexdigest()[:10]
-    base = Path(tempfile.gettempdir()) / f"icddr-mutants-{os.getuid()}-{key}"
-    base.mkdir(exist_ok=True)
+def scratch_base(root: Path, where: Path | None = None) -> Iterator[Path]:
+    """The directory holding the workers' scratch copies and numba's cache: ``where``, or the
+    same path under the temporary directory for the same tree from run to run; a fresh one while
+    another run holds it."""
+    if where is None:
+        key = hashlib.sha1(str(root.resolve()).encode()).hexdigest()[:10]
+        where = Path(tempfile.gettempdir()) / f"icddr-mutants-{os.getuid()}-{key}"
+    base = where
+    base.mkdir(parents=True, exist_ok=True)
     lock = open(base / "lock", "w")  # noqa: SIM115 (held for the run)
     try:
         try:
@@ -225,12 +228,12 @@ def run_one(m: Mutant, root: Path, scratch: Path, numba_cache: Path, timeout_s: 
 
 
 def run(mutants: list[Mutant], root: Path, jobs: int, timeout_s: float = TIMEOUT_S,
-        out: Any = sys.stdout) -> list[Outcome]:
+        out: Any = sys.stdout, scratch: Path | None = None) -> list[Outcome]:
     """Every entry, ``jobs`` at a time, a line per entry as it ends."""
     files = tree_files(root)
     outcomes: list[Outcome] = []
     print_lock = threading.Lock()
-    with scratch_base(root) as base:
+    with scratch_base(root, scratch) as base:
         numba_cache = base / "numba-cache"
         workers = [base / f"w{i}" for i in range(max(1, min(jobs, len(mutants))))]
         free = list(workers)
@@ -271,6 +274,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", default=None, help="comma-separated ids to run (default all)")
     ap.add_argument("--timeout", type=float, default=TIMEOUT_S,
                     help=f"one entry's tests at most [s] (default {TIMEOUT_S:g})")
+    ap.add_argument("--scratch", type=Path, default=None,
+                    help="where the scratch copies and numba's cache live (default: a directory "
+                    "per tree under the temporary directory, kept from run to run)")
     ap.add_argument("--list", action="store_true", help="check the catalogue, list it, run nothing")
     args = ap.parse_args(argv)
     if not 1 <= args.jobs <= 16:
@@ -293,7 +299,7 @@ def main(argv: list[str] | None = None) -> int:
         for m in mutants:
             print(f"{m.id}: {m.file}: {m.why}")
         return 0
-    outcomes = run(mutants, root, args.jobs, args.timeout)
+    outcomes = run(mutants, root, args.jobs, args.timeout, scratch=args.scratch)
     killed = sum(o.verdict == "killed" for o in outcomes)
     survived = sum(o.verdict == "survived" for o in outcomes)
     errors = sum(o.verdict == "error" for o in outcomes)

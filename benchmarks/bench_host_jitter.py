@@ -7,8 +7,9 @@ period it waits for the period's start the way ``master.clock.WallClock`` does (
 sleep, then ``time.sleep`` for the last 1.5 ms), then busy-works ``--work-us`` (what a chunk of
 the emulation costs). It reports how late each period started (p50, p99, max) and how many were
 later than the embedded rig's deadline (one 16-slice cycle, 0.667 ms) and the master's feedback
-window (1 ms). Those misses are the floor under `hil run --realtime`'s ``rt_missed_deadlines``
-on this machine: no change to the emulator can go below what the host does to an empty loop.
+window (1 ms). Those misses are the floor under `hil run --realtime`'s ``rt_missed_host`` (the
+misses a run itself classifies as the host's: ``master.rtstats.WorkMeter``) on this machine: no
+change to the emulator can go below what the host does to an empty loop.
 """
 
 from __future__ import annotations

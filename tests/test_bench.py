@@ -9,16 +9,17 @@ import pytest
 
 from hil.cli import main
 
-FIELDS = ("realtime_factor_full", "axis_cycle_us", "plant_cycle_us", "master_step_us", "frame_us")
+FIELDS = ("realtime_factor_main", "realtime_factor_full", "axis_cycle_us", "plant_cycle_us",
+          "master_step_us", "frame_us")
 
 
 @pytest.mark.slow
 def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-def]
     """A short bench (movement I, one repeat): every field present, finite and positive, the
-    machine noted, the run's tip errors recorded."""
+    machine noted, the run's tip errors recorded, the main job (`hil run`'s) timed."""
     out = tmp_path / "b.json"
     assert main(["bench", "--repeats", "1", "--micro-repeats", "1", "--movements", "I",
-                 "--json", str(out)]) == 0
+                 "--main-repeats", "1", "--json", str(out)]) == 0
     doc = json.loads(out.read_text())
     for k in FIELDS:
         assert isinstance(doc[k], float) and 0 < doc[k] < float("inf"), k
@@ -32,3 +33,4 @@ def test_bench_rejects_bad_arguments() -> None:
     assert main(["bench", "--repeats", "0"]) == 1
     assert main(["bench", "--movements", "V"]) == 1
     assert main(["bench", "--micro-repeats", "0"]) == 1
+    assert main(["bench", "--main-repeats", "-1"]) == 1

@@ -1,4 +1,5 @@
-"""``bench``: how fast the emulation runs, and what each part costs.
+"""``bench``: how fast the emulation runs (the main job, ``hil run``'s, as the headline; the
+movements job on the design robot), and what each part costs.
 
 Every figure is the median of ``--repeats`` runs; the machine and its load are noted. Speed is
 measured here and never asserted in tests (docs/performance.md says how to read the figures).
@@ -45,6 +46,9 @@ def register(sub: Any) -> None:
                    help="write the figures as JSON (default none)")
     p.add_argument("--repeats", type=int, default=5,
                    help="runs of the default experiment (default 5; medians)")
+    p.add_argument("--main-repeats", type=int, default=3,
+                   help="runs of the main job, `hil run`'s chapter-5 job (default 3; median; 0: "
+                   "none)")
     p.add_argument("--micro-repeats", type=int, default=5,
                    help="repeats of each per-part micro-benchmark (default 5; medians)")
     p.add_argument("--movements", default="I+II+III+IV",
@@ -81,6 +85,24 @@ def experiment(movements: str = "I+II+III+IV", seed: int = 0) -> dict[str, Any]:
     return {"realtime_factor": row.virtual_s / row.wall_s, "wall_s": row.wall_s,
             "virtual_s": row.virtual_s, "rig_s": rig_s[0], "master_s": row.wall_s - rig_s[0],
             "control_steps": syncs[0], "tip_error_mm": row.tip_error_mm}
+
+
+def main_job() -> dict[str, float]:
+    """The main job, the one ``python -m hil run`` runs with its defaults (the chapter-5 job on the
+    as-built robot: identification, IJ tuning, the movements), its session timed as ``hil run``
+    times it (the CAN log written; the report, which reads the results after, not included)."""
+    import tempfile
+
+    from hil.chapter5_session import run_chapter5_session
+    from hil.cli import build_parser
+    from hil.cli.run_cmd import chapter5_config, robot_params
+
+    args = build_parser("run").parse_args(["run", "--quiet"])
+    with tempfile.TemporaryDirectory(prefix="icddr-bench-") as d:
+        cfg, ch5 = chapter5_config(args, robot_params(args), os.path.join(d, "can.log"))
+        out = run_chapter5_session(cfg, ch5)
+    return {"realtime_factor": out.virtual_s / out.wall_s, "wall_s": out.wall_s,
+            "virtual_s": out.virtual_s}
 
 
 def quiet_cycle_us(movements: str = "I") -> dict[str, float]:
@@ -240,6 +262,8 @@ def machine() -> dict[str, Any]:
 def run(args: argparse.Namespace) -> int:
     if args.repeats < 1 or args.micro_repeats < 1:
         raise ValueError("--repeats and --micro-repeats must be >= 1")
+    if args.main_repeats < 0:
+        raise ValueError(f"--main-repeats: must be >= 0, got {args.main_repeats}")
     check_override("movements", args.movements)
     t_start = time.perf_counter()
     doc: dict[str, Any] = {"machine": machine()}
@@ -254,11 +278,21 @@ def run(args: argparse.Namespace) -> int:
               f"({r['realtime_factor']:.1f}x)", file=sys.stderr)
     med = {k: statistics.median(r[k] for r in runs)
            for k in ("realtime_factor", "wall_s", "rig_s", "master_s", "virtual_s")}
+    mains = []
+    for _ in range(args.main_repeats):
+        r = main_job()
+        mains.append(r)
+        print(f"  main job: {r['virtual_s']:.1f} s of robot time in {r['wall_s']:.2f} s "
+              f"({r['realtime_factor']:.1f}x)", file=sys.stderr)
     steps = runs[0]["control_steps"]
     ax = axis_cycle_us(args.micro_repeats)
     pl = plant_cycle_us(args.micro_repeats)
     cycles = med["virtual_s"] / CYCLE_S
     q = quiet_cycle_us()
+    if mains:
+        doc["realtime_factor_main"] = statistics.median(r["realtime_factor"] for r in mains)
+        doc["main_job"] = {k: statistics.median(r[k] for r in mains)
+                           for k in ("realtime_factor", "wall_s", "virtual_s")}
     doc.update({
         "realtime_factor_full": med["realtime_factor"],
         "axis_cycle_us": ax["compiled"],
@@ -276,13 +310,15 @@ def run(args: argparse.Namespace) -> int:
         "tip_error_mm": runs[0]["tip_error_mm"],
         "movements": args.movements,
         "repeats": args.repeats,
+        "main_repeats": args.main_repeats,
         "micro_repeats": args.micro_repeats,
     })
     doc["machine"]["load_average_end"] = list(os.getloadavg())
     doc["bench_wall_s"] = time.perf_counter() - t_start
-    for k in ("realtime_factor_full", "axis_cycle_us", "quiet_cycle_us", "plant_cycle_us",
+    for k in ("realtime_factor_main", "realtime_factor_full", "axis_cycle_us", "quiet_cycle_us", "plant_cycle_us",
               "rig_cycle_us", "master_step_us", "frame_us"):
-        print(f"{k:<40} {doc[k]:10.3f}")
+        if k in doc:
+            print(f"{k:<40} {doc[k]:10.3f}")
     if args.json_path:
         with open(args.json_path, "w") as f:
             json.dump(doc, f, indent=2)

@@ -16,7 +16,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
@@ -30,6 +30,9 @@ from master.master import Master
 from master.rtstats import RtStats
 from master.trajectories import MOVEMENTS
 from protocol.timing import FEEDBACK_WINDOW_US
+
+if TYPE_CHECKING:
+    from master.chapter5 import Chapter5Config
 
 FDC_CHOICES = ("pd", "vd")
 ROBOTS = {"as-built": RigParams.as_built, "design": RigParams.design}
@@ -136,12 +139,29 @@ def run(args: argparse.Namespace) -> int:
         return run_one(args.scenario, args.log_path, args.json_path)
     _check(args)
     job = args.job or ("movements" if args.external_rig else "chapter5")
-    base = ROBOTS[args.robot]()
-    params = dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
-                                 inductance=base.inductance or args.inductance)
+    params = robot_params(args)
     if job == "chapter5":
         return run_chapter5(args, params)
     return run_movements(args, params)
+
+
+def robot_params(args: argparse.Namespace) -> RigParams:
+    """The robot the options name (``--robot``, ``--noise-bits``, ``--inductance``)."""
+    base = ROBOTS[args.robot]()
+    return dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
+                               inductance=base.inductance or args.inductance)
+
+
+def chapter5_config(args: argparse.Namespace, params: RigParams,
+                    log_path: str) -> tuple[SessionConfig, Chapter5Config]:
+    """The chapter-5 job's session and configuration for these options (``hil bench`` times the
+    same job: ``realtime_factor_main``)."""
+    from master.chapter5 import Chapter5Config
+
+    cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
+                        realtime=args.realtime, period_s=1.0 / args.rate, log_path=log_path,
+                        params=params, feedback_window_s=args.feedback_window / 1000.0)
+    return cfg, Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
 
 
 def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
@@ -150,17 +170,13 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     # second to import, which the movements job (a master in the CI's VM) need not pay
     from hil.chapter5_session import run_chapter5_session
     from hil.report import output, results
-    from master.chapter5 import Chapter5Config
 
     rate = args.rate
     out_dir = args.out if args.out is not None else Path("runs") / time.strftime(
         "%Y%m%dT%H%M%SZ", time.gmtime())
     output.prepare(out_dir)  # checked before the run, not after it
     log_path = str(out_dir / output.LOG_NAME)  # candump in the folder, copied to --log after
-    cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
-                        realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
-                        params=params, feedback_window_s=args.feedback_window / 1000.0)
-    ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
+    cfg, ch5 = chapter5_config(args, params, log_path)
     status = StatusLine(sys.stderr, enabled=not args.quiet)
     outcome = run_chapter5_session(cfg, ch5, status)
     meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,

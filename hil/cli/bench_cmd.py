@@ -315,8 +315,8 @@ def run(args: argparse.Namespace) -> int:
     })
     doc["machine"]["load_average_end"] = list(os.getloadavg())
     doc["bench_wall_s"] = time.perf_counter() - t_start
-    for k in ("realtime_factor_main", "realtime_factor_full", "axis_cycle_us", "quiet_cycle_us", "plant_cycle_us",
-              "rig_cycle_us", "master_step_us", "frame_us"):
+    for k in ("realtime_factor_main", "realtime_factor_full", "axis_cycle_us", "quiet_cycle_us",
+              "plant_cycle_us", "rig_cycle_us", "master_step_us", "frame_us"):
         if k in doc:
             print(f"{k:<40} {doc[k]:10.3f}")
     if args.json_path:

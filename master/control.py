@@ -18,7 +18,6 @@ from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
-from scipy import linalg
 
 from master.models import Theta, coriolis_ratio, four_point_velocity, inverse_pd, inverse_vd
 
@@ -224,6 +223,8 @@ def held_demand_make_up(H: np.ndarray, friction: np.ndarray, dt: float, deficit:
 
     The deviation model is H ẍ + diag(friction) ẋ = u with u held over each period (zero-order
     hold, exact through the matrix exponential); the arm is on the path when the period begins."""
+    from scipy import linalg  # here: SciPy costs a second to import, which most runs need not pay
+
     Ac = np.zeros((6, 6))
     Ac[0:2, 2:4] = np.eye(2)
     Ac[2:4, 2:4] = -np.linalg.solve(H, np.diag(friction))

@@ -71,6 +71,7 @@ def _rows(**kw):  # type: ignore[no-untyped-def]
     return campaign.table(run_campaign(specs, **kw))
 
 
+@pytest.mark.slow
 def test_same_table_in_process_pool_and_dask() -> None:
     """Workers 1 (this process), 2 (a process pool) and a Dask LocalCluster: the same table, row
     for row, float for float."""

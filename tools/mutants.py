@@ -199,12 +199,20 @@ def scratch_base(root: Path, where: Path | None = None) -> Iterator[Path]:
         lock.close()
 
 
+def _drop_bytecode(path: Path) -> None:
+    """Remove the file's cached bytecode: a mutant written in the same second as another of the
+    same size would otherwise pass Python's (mtime, size) check and run the other's code."""
+    for pyc in (path.parent / "__pycache__").glob(f"{path.stem}.*.pyc"):
+        pyc.unlink(missing_ok=True)
+
+
 def run_one(m: Mutant, root: Path, scratch: Path, numba_cache: Path, timeout_s: float) -> Outcome:
     """Mutate ``m.file`` in ``scratch``, run ``m.tests`` there, restore the file."""
     t0 = time.monotonic()
     target = scratch / m.file
     text = (root / m.file).read_text(encoding="utf-8")
     target.write_text(text.replace(m.find, m.replace, 1), encoding="utf-8")
+    _drop_bytecode(target)
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(scratch)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])),
         NUMBA_CACHE_DIR=str(numba_cache))
@@ -216,6 +224,7 @@ def run_one(m: Mutant, root: Path, scratch: Path, numba_cache: Path, timeout_s: 
         return Outcome(m, "error", time.monotonic() - t0, f"tests still running after {timeout_s:g} s")
     finally:
         shutil.copy2(root / m.file, target)
+        _drop_bytecode(target)
     dt = time.monotonic() - t0
     if proc.returncode in (1, 2):
         return Outcome(m, "killed", dt)

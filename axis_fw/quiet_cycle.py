@@ -62,9 +62,6 @@ FF = N_FF
 #: What Application does (``fi[KIND]``): demand 0, profile position, cyclic voltage, RotOffset
 #: commissioning.
 KIND_ZERO, KIND_PROFILE, KIND_CYCLIC, KIND_CALIBRATE = 0, 1, 2, 3
-#: Slices (within the cycle) of the four resolver readings; each reads the position after the PWM
-#: interval before it (interval = slice // 2; ``hil.rig``).
-READ_INTERVALS: tuple[int, ...] = (0, 2, 4, 6)
 
 #: Table 5.2's SMPVs of every 11-bit code, as an array [code, set].
 SMPV_ARRAY: Any = np.array(SMPV_TABLE, dtype=np.int64)
@@ -162,16 +159,6 @@ def refuses(fi: Any, ff: Any, s: int) -> bool:
     window = fi[WINDOW]
     return (window != 0xFFFFFFFF and abs(err) > window and fi[FOLLOWING_SINCE] >= 0
             and now - fi[FOLLOWING_SINCE] > fi[FOLLOWING_TIMEOUT])
-
-
-@njit_inline
-def refuses_in_cycle(fi: Any) -> bool:
-    """A cycle from slice 0 would refuse at commissioning's window end or dwell limit (the
-    following error, which depends on the position, is known only at slice 14)."""
-    if fi[KIND] != KIND_CALIBRATE:
-        return False
-    cycles = fi[CAL_CYCLES] + 1
-    return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
 
 
 @njit_inline

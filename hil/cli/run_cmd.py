@@ -16,7 +16,7 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hil.cli.commands import help_of
 from hil.cli.common import (
@@ -38,6 +38,9 @@ from master.master import Master
 from master.rtstats import RtStats
 from master.trajectories import MOVEMENTS
 from protocol.timing import FEEDBACK_WINDOW_US
+
+if TYPE_CHECKING:
+    from master.chapter5 import Chapter5Config
 
 FDC_CHOICES = ("pd", "vd")
 JOBS = ("chapter5", "movements")
@@ -165,9 +168,7 @@ def run(args: argparse.Namespace) -> int:
         args.seed = 0
     _check(args)
     job = args.job or ("movements" if args.external_rig else "chapter5")
-    base = ROBOTS[args.robot]()
-    params = dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
-                                 inductance=base.inductance or args.inductance)
+    params = robot_params(args)
     run_job = run_chapter5 if job == "chapter5" else run_movements
     if not args.view:
         args.tap = None
@@ -188,25 +189,41 @@ def run(args: argparse.Namespace) -> int:
         return code
 
 
+def robot_params(args: argparse.Namespace) -> RigParams:
+    """The robot the options name (``--robot``, ``--noise-bits``, ``--inductance``)."""
+    base = ROBOTS[args.robot]()
+    return dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
+                               inductance=base.inductance or args.inductance)
+
+
+def chapter5_config(args: argparse.Namespace, params: RigParams,
+                    log_path: str) -> tuple[SessionConfig, Chapter5Config]:
+    """The chapter-5 job's session and configuration for these options (``hil bench`` times the
+    same job: ``realtime_factor_main``)."""
+    from master.chapter5 import Chapter5Config
+
+    cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
+                        realtime=args.realtime, period_s=1.0 / args.rate, log_path=log_path,
+                        params=params, feedback_window_s=args.feedback_window / 1000.0,
+                        # hil bench's options have no profile, description or view: the defaults
+                        profile=getattr(args, "profile", "icddr"), drives=getattr(args, "bus", None),
+                        tap=getattr(args, "tap", None))
+    return cfg, Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
+
+
 def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     """The chapter-5 job in this process, with its report."""
     # here, not at the top: the report and the identification (SciPy's statistics) cost a
     # second to import, which the movements job (a master in the CI's VM) need not pay
+    from hil.chapter5_session import run_chapter5_session
     from hil.report import output, results
-    from hil.report.run import run_chapter5_session
-    from master.chapter5 import Chapter5Config
 
     rate = args.rate
     out_dir = args.out if args.out is not None else Path("runs") / time.strftime(
         "%Y%m%dT%H%M%SZ", time.gmtime())
     output.prepare(out_dir)  # checked before the run, not after it
     log_path = str(out_dir / output.LOG_NAME)  # candump in the folder, copied to --log after
-    cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
-                        realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
-                        params=params, feedback_window_s=args.feedback_window / 1000.0,
-                        profile=args.profile, drives=args.bus,
-                        tap=args.tap)
-    ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
+    cfg, ch5 = chapter5_config(args, params, log_path)
     status = StatusLine(sys.stderr, enabled=not args.quiet)
     outcome = run_chapter5_session(cfg, ch5, status)
     meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,
@@ -279,6 +296,8 @@ def _rt_stats(mst: Master | None) -> RtStats | None:
     rig_stats = getattr(mst.clock, "stats", None)
     if isinstance(rig_stats, RtStats):
         rt = RtStats(missed_deadlines=rt.missed_deadlines + rig_stats.missed_deadlines,
+                     missed_host=rt.missed_host + rig_stats.missed_host,
+                     missed_work=rt.missed_work + rig_stats.missed_work,
                      latency_s=rt.latency_s, jitter_s=rt.jitter_s, lag_s=rt.lag_s + rig_stats.lag_s,
                      max_lag_s=max(rt.max_lag_s, rig_stats.max_lag_s))
     return rt

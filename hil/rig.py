@@ -14,6 +14,7 @@ from __future__ import annotations
 import heapq
 import queue
 import sys
+from collections import deque
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -35,6 +36,8 @@ PLANT_STEP_TICKS: int = 2
 
 #: Function codes an axis transmits on: EMCY, TPDO1 (FEEDBACK), TPDO2 (STATUS), SDO response, heartbeat.
 _AXIS_TX_CODES = (0x080, 0x180, 0x280, 0x580, 0x700)
+#: How many of an axis's last frames a bus may still hand back to it [frames].
+_ECHO_WINDOW = 64
 FIDELITIES = ("full", "reduced")
 _ALL_INTERVALS = tuple(range(SLICES_PER_CYCLE // PLANT_STEP_TICKS))
 
@@ -125,6 +128,9 @@ class Rig:
             board.rdc = self._readers[axis]
             self.firmwares.append(AxisFirmware(nid, board))
         self._own_ids = {code + nid for nid in node_ids for code in _AXIS_TX_CODES}
+        #: per axis, its last frames sent on its bus: a bus that hands them back (udp_multicast)
+        #: is told from another sender on the axis's own ids (:meth:`receive`)
+        self._sent: list[deque[tuple[int, bytes]]] = [deque(maxlen=_ECHO_WINDOW) for _ in node_ids]
         self._pending: list[tuple[int, int, int, int, bytes]] = []  # (due, seq, axis, id, data)
         self._seq = 0
         self.frames_in = 0  #: frames received from the bus (not from our own axes)
@@ -363,11 +369,13 @@ class Rig:
                 send(can_id, data)
             self.frames_out += len(frames)
             return
+        sent = self._sent[axis]
         for can_id, data in frames:
             msg = self._stamp(can_id, data)
             if self._log is not None:
                 self._log(msg)
             self.buses[axis].send(msg)
+            sent.append((can_id, bytes(data)))
             self.frames_out += 1
 
     def run_for(self, seconds: float) -> None:
@@ -414,10 +422,16 @@ class Rig:
         can_id = msg.arbitration_id
         if can_id in TIME_GRANT_IDS:
             return  # the rig's time-grant exchange
-        if can_id in self._own_ids and can_id & 0x7F != self.node_ids[axis]:
-            return  # the other axis's own frame (logged when sent)
-        # a frame on this axis's own transmit id did not come from it (no bus hands a node its
-        # own frames back): someone else sends on it; the firmware counts and reports it
+        if can_id in self._own_ids:
+            if can_id & 0x7F != self.node_ids[axis]:
+                return  # the other axis's own frame (logged when sent)
+            sent = self._sent[axis]
+            key = (can_id, bytes(msg.data))
+            if key in sent:  # this axis's own frame handed back (udp_multicast loops them back)
+                sent.remove(key)
+                return
+            # else someone else sends on this axis's own transmit id: the firmware counts and
+            # reports it
         data = bytes(msg.data)
         if self._log is not None and (axis == 0 or can_id in self._own_ids):  # logged once
             self.frames_in += 1

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 from hil import scenario
 from protocol.errors import AxisFaultError
 from protocol.faults import FaultCode
@@ -15,8 +13,13 @@ def test_fault_with_and_without_its_emcy() -> None:
 
 
 def test_a_lost_emcy_is_not_reported_as_no_fault() -> None:
-    """Seed 15 of the 5 % loss scenario: axis 1 faults and its EMCY is among the frames lost."""
-    sc = dataclasses.replace(scenario.load("hil/scenarios/02-frame-loss-5pct.toml"), seed=15)
+    """Axis 1's DEMANDs (0x201) and its EMCYs (0x081) are lost from 0.3 s of FDC movement I: it
+    faults (DEMAND_TIMEOUT) and its EMCY is among the frames lost: reported as a fault whose code
+    is not known, never as "fault 0"."""
+    sc = scenario.parse({
+        "name": "lost-emcy", "run": {"job": "fdc", "movement": "I", "after_s": 0.1},
+        "fault": [{"kind": "drop", "nodes": ["master"], "ids": [0x201], "from_s": 0.3},
+                  {"kind": "drop", "nodes": [1], "ids": [0x081], "from_s": 0.3}]})
     fig = scenario.run(sc)
     assert fig["completes"] is False and fig["axis_faults"] == ""  # no fault EMCY on the bus
     assert "axis 1: in FAULT, code not known" in fig["abort"]

@@ -66,7 +66,9 @@ def test_commissioning_obeys_the_demand_limit(dut: AxisFirmware) -> None:
 
 
 def test_reset_communication_leaves_the_drive_safe(dut: AxisFirmware) -> None:
-    """NMT RESET_COMM: boot-up, PRE-OPERATIONAL, and the power stage off after the controlled stop."""
+    """NMT RESET_COMM: boot-up, PRE-OPERATIONAL, and a quick stop: with 0x605A = 6 (default) the
+    arm is braked (equal duties) and stays so in QUICK STOP ACTIVE, at standstill (bit 10), until
+    a disable voltage (0x6040 by SDO in PRE-OPERATIONAL) switches the stage off."""
     enable(dut, mode=0)
     assert dut.board.outputs_enabled
     nmt(dut, 0x82)
@@ -75,6 +77,10 @@ def test_reset_communication_leaves_the_drive_safe(dut: AxisFirmware) -> None:
     dut.step(600 * MS)
     beats = [d for cid, d in dut.tx if cid == 0x701]
     assert beats[-1] == b"\x7f"  # pre-operational
+    d = dut.board.duties()
+    assert d is not None and d[0] == d[1] == d[2]
+    assert canopen_state(statusword(dut)) == "QUICK STOP ACTIVE" and statusword(dut) & 0x400
+    assert sdo_write(dut, 0x6040, 0, b"\x00\x00") == 0
     assert not dut.board.outputs_enabled and dut.board.duties() is None
     assert canopen_state(statusword(dut)) == "SWITCH ON DISABLED"
 

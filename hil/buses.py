@@ -6,7 +6,9 @@ import errno
 import itertools
 from collections.abc import Iterator
 from contextlib import contextmanager
+from datetime import datetime
 from pathlib import Path
+from typing import Any
 
 import can
 
@@ -18,15 +20,18 @@ _channel_counter = itertools.count()
 LOG_EXTENSIONS: tuple[str, ...] = (".log", ".asc", ".blf")
 
 
-def open_bus(interface: str, channel: str | None) -> can.BusABC:
+def open_bus(interface: str, channel: str | None, **options: Any) -> can.BusABC:
     """One node's bus. ``virtual`` buses with the same channel see each other in-process.
+    ``options`` go to ``can.Bus`` as they are (``bitrate`` and whatever python-can's configuration
+    file or environment gave: ``hil.bus_config``).
 
     A kernel without SocketCAN, or a missing interface, ends in a :class:`BusError` that says what
-    to do instead of python-can's bare errno."""
+    to do instead of python-can's bare errno; so does any other failure to open the bus (a missing
+    vendor library, a bad channel), in one line."""
     if interface == "virtual":
         return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
     try:
-        return can.Bus(interface=interface, channel=channel)
+        return can.Bus(interface=interface, channel=channel, **options)
     except OSError as exc:
         if interface == "socketcan" and exc.errno == errno.EAFNOSUPPORT:
             raise BusError(f"--interface socketcan: {exc.strerror}: this kernel has no SocketCAN; "
@@ -37,8 +42,10 @@ def open_bus(interface: str, channel: str | None) -> can.BusABC:
                            f"it: sudo ip link add dev {channel} type vcan && sudo ip link set up "
                            f"{channel}") from exc
         raise BusError(f"--interface {interface} --channel {channel}: {exc}") from exc
-    except can.CanError as exc:
-        raise BusError(f"--interface {interface} --channel {channel}: {exc}") from exc
+    except Exception as exc:  # python-can's interfaces raise anything (ImportError, NameError, ...)
+        text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise BusError(f"--interface {interface} --channel {channel}: cannot open the bus: "
+                       f"{type(exc).__name__}: {text}") from exc
 
 
 def fresh_virtual_channel() -> str:
@@ -47,14 +54,15 @@ def fresh_virtual_channel() -> str:
 
 
 @contextmanager
-def node_buses(interface: str, channel: str | None, count: int) -> Iterator[list[can.BusABC]]:
-    """``count`` buses on one channel (shut down on exit)."""
+def node_buses(interface: str, channel: str | None, count: int, **options: Any
+               ) -> Iterator[list[can.BusABC]]:
+    """``count`` buses on one channel (shut down on exit); ``options`` as for :func:`open_bus`."""
     if interface == "virtual" and channel is None:
         channel = fresh_virtual_channel()
     buses = []
     try:
         for _ in range(count):
-            buses.append(open_bus(interface, channel))
+            buses.append(open_bus(interface, channel, **options))
         yield buses
     finally:
         for b in buses:
@@ -70,8 +78,32 @@ def can_log(path: str | None) -> Iterator[can.Listener | None]:
     ext = Path(path).suffix.lower()
     if ext not in LOG_EXTENSIONS:
         raise ValueError(f"--log: unsupported extension {ext!r}; accepted: {', '.join(LOG_EXTENSIONS)}")
-    writer = can.Logger(path)
+    writer = log_writer(path)
     try:
         yield writer
     finally:
         writer.stop()
+
+
+class AscWriter(can.ASCWriter):
+    """python-can's Vector ASC writer with one date in the header and in the trigger block.
+
+    python-can writes today's date in the header but dates the trigger block by the first frame's
+    timestamp, which is our virtual time (seconds from 0), so 1970. Here both are ``start`` (the
+    wall-clock instant the run began; default now), and the frames' times, relative to the first
+    one as python-can writes them, follow it."""
+
+    def __init__(self, file: str, start: datetime | None = None, **kwargs: Any) -> None:
+        self._start = start if start is not None else datetime.now()
+        super().__init__(file, **kwargs)
+
+    def _format_header_datetime(self, dt: datetime) -> str:
+        return super()._format_header_datetime(self._start)
+
+
+def log_writer(path: str, start: datetime | None = None) -> can.Listener:
+    """The python-can writer for ``path``'s extension (.log candump, .asc, .blf); ASC through
+    :class:`AscWriter`, dated ``start``."""
+    if Path(path).suffix.lower() == ".asc":
+        return AscWriter(path, start)
+    return can.Logger(path)

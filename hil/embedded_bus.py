@@ -249,7 +249,8 @@ class EmbeddedBus:
 
     def _deliver(self, tx: Transmission) -> None:
         """A good frame: to the log, the other axes, and the master's inbox (as a ``can.Message``
-        stamped with its end-of-frame instant [s], made only if the log or the master takes it)."""
+        stamped with its end-of-frame instant [s], made only if the log or the master takes it;
+        the log is written from the master's seat: the master's frames Tx, the axes' Rx)."""
         self.frames += 1
         self.last_queueing_bits = tx.start_bits - self._enqueued.pop(tx.frame_seq, tx.submit_bits)
         sender = tx.sender
@@ -258,8 +259,8 @@ class EmbeddedBus:
         if to_master or self._log is not None:
             msg = can.Message(timestamp=tx.end_bits / self._bitrate, arbitration_id=tx.can_id,
                               data=tx.data, is_extended_id=tx.extended, is_remote_frame=tx.remote,
-                              channel=self.channel, dlc=tx.dlc)
-            if self._log is not None:
+                              channel=self.channel, dlc=tx.dlc, is_rx=to_master)
+            if self._log is not None:  # the master's seat: its own frames Tx, the axes' Rx
                 self._log(msg)
         rig = self._rig
         if rig is not None and not (tx.extended or tx.remote):

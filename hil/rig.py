@@ -417,6 +417,8 @@ class Rig:
         data = bytes(msg.data)
         if axis == 0 and self._log is not None:
             self.frames_in += 1
-            self._log(self._stamp(can_id, data))
+            msg = self._stamp(can_id, data)
+            msg.is_rx = False  # the log's seat is the master's: its frames are Tx, the axes' Rx
+            self._log(msg)
         self._seq += 1
         heapq.heappush(self._pending, (self.now + self.latency_ticks, self._seq, axis, can_id, data))

@@ -17,7 +17,7 @@ import asyncio
 import contextlib
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 from hil.buses import can_log, node_buses
 from hil.clock import LockstepClock, RealTimeClock
@@ -51,6 +51,8 @@ class SessionConfig:
     time_scale: float = 1.0
     #: the master waits this long after SYNC for the FEEDBACKs [s]
     feedback_window_s: float = FEEDBACK_WINDOW_US * 1e-6
+    #: further ``can.Bus`` settings (``bitrate``, python-can's configuration: ``hil.bus_config``)
+    bus_options: tuple[tuple[str, Any], ...] = ()
 
 
 def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],
@@ -62,7 +64,8 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
         return _run_external(cfg, job, started)
     if cfg.interface == "virtual" and cfg.channel is None and not cfg.realtime:
         return _run_embedded(cfg, job, started)
-    with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
+    opts = dict(cfg.bus_options)
+    with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3, **opts) as buses:
         rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log.on_message_received if log else None)
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
         mst = Master(buses[2], clock, node_ids=rig.node_ids, period_s=cfg.period_s,
@@ -97,7 +100,7 @@ def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
     if cfg.log_path is not None:
         raise ValueError("--log: only available with the embedded rig (give `hil rig` the --log, "
                          "or use candump on the bus)")
-    with node_buses(cfg.interface, cfg.channel, 1) as buses:
+    with node_buses(cfg.interface, cfg.channel, 1, **dict(cfg.bus_options)) as buses:
         clock: Clock
         if cfg.lockstep:
             granting = GrantingClock(buses[0])

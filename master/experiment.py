@@ -4,6 +4,7 @@ axis-local IJ controller and with full dynamic compensation in the master (Table
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -237,15 +238,24 @@ class Experiment:
             t.tolist(), [(float(r[0]), float(r[1])) for r in jerr], tip.tolist(),
         )
 
-    async def run_all(self) -> list[MovementResult]:
-        """Configure, commission, home, then every movement with IJ and then with FDC."""
+    async def run_all(self, progress: Callable[[int, int], None] | None = None
+                      ) -> list[MovementResult]:
+        """Configure, commission, home, then every movement with IJ and then with FDC.
+        ``progress(k, n)`` is called before step k of n (commissioning is step 0, then each
+        movement under each scheme)."""
+        n = 1 + 2 * len(self.cfg.movements)
+        tell = progress if progress is not None else (lambda k, n: None)
+        tell(0, n)
         self.master.sync_phase_s = self.cfg.sync_phase_s
         await self.configure()
         await self.commission()
         await self.move_home()
         results = []
         for mv in self.cfg.movements:
+            tell(1 + len(results), n)
             results.append(await self.run_ij(mv))
         for mv in self.cfg.movements:
+            tell(1 + len(results), n)
             results.append(await self.run_fdc(mv))
+        tell(n, n)
         return results

@@ -13,6 +13,7 @@ import sys
 from collections.abc import Sequence
 
 from hil.cli.commands import COMMANDS
+from hil.cli.common import resolve_bus_args
 from hil.cli.validate import OneLineErrorParser
 from protocol.errors import IcddrError
 
@@ -24,6 +25,8 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         prog="python -m hil",
         description="IC DDR hardware-in-the-loop emulator over CAN (Kim, Imperial College, 1991).")
     parser.add_argument("--debug", action="store_true", help="show tracebacks (default off)")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}",
+                        help="print the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND",
                                 parser_class=OneLineErrorParser)
     for name, (module, help_text) in COMMANDS.items():
@@ -32,6 +35,17 @@ def build_parser(only: str | None = None) -> argparse.ArgumentParser:
         else:
             sub.add_parser(name, help=help_text)
     return parser
+
+
+def version() -> str:
+    """The installed package's version (pyproject.toml), else ``unknown``."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+
+    try:
+        return dist_version("icddr-hil")
+    except PackageNotFoundError:
+        return "unknown (not installed)"
 
 
 def _command_in(argv: Sequence[str]) -> str | None:
@@ -45,6 +59,7 @@ def _command_in(argv: Sequence[str]) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(_command_in(argv) or "").parse_args(argv)
+    resolve_bus_args(args)  # --interface/--channel/--bitrate with python-can's configuration
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:

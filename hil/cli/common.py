@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any
 
-import can
-
+from hil import bus_config
 from hil.buses import LOG_EXTENSIONS
 from hil.cli.validate import bounded_float, bounded_int, output_file
 
@@ -17,16 +17,44 @@ NOISE_BITS_RANGE = (0, 8)
 
 
 def interfaces() -> list[str]:
-    return sorted(can.interfaces.VALID_INTERFACES)
+    return bus_config.interfaces()
 
 
 def add_bus_args(p: argparse.ArgumentParser, interface: str = "virtual", channel: str | None = None
                  ) -> None:
-    p.add_argument("--interface", default=interface, choices=interfaces(), metavar="NAME",
-                   help=f"python-can interface, one of: {', '.join(interfaces())} (default "
-                   f"{interface}; virtual is in-process only)")
-    p.add_argument("--channel", default=channel,
-                   help=f"bus channel, e.g. vcan0 for socketcan (default {channel})")
+    """``--interface``, ``--channel``, ``--bitrate``; resolved with python-can's configuration by
+    :func:`resolve_bus_args` (``hil.cli.main`` calls it after parsing): ``args.interface``,
+    ``args.channel`` and ``args.bus_options`` (for ``can.Bus``) are then what the bus opens with."""
+    p.add_argument("--interface", default=None, choices=interfaces(), metavar="NAME",
+                   help=f"python-can interface, one of: {', '.join(interfaces())} (default: the one "
+                   f"python-can's configuration names (CAN_INTERFACE, ~/.canrc), else {interface}; "
+                   "virtual is in-process only)")
+    p.add_argument("--channel", default=None,
+                   help=f"bus channel, e.g. vcan0 for socketcan, PCAN_USBBUS1 for pcan, 0 for "
+                   f"kvaser (default: python-can's configuration, else {channel})")
+    p.add_argument("--bitrate", type=bounded_int(10_000, 1_000_000, "bit/s"), default=None,
+                   help="bus bitrate [bit/s] for interfaces that set it (pcan, kvaser, slcan, ...), "
+                   "in [10000, 1000000] (default: python-can's configuration, else the "
+                   "interface's own)")
+    p.set_defaults(bus_defaults=(interface, channel), parser=p)
+
+
+def resolve_bus_args(args: argparse.Namespace) -> None:
+    """Fill ``args.interface``/``channel``/``bus_options`` from the options and python-can's
+    configuration; a setting that cannot work is a usage error naming the option."""
+    if not hasattr(args, "bus_defaults"):
+        return
+    default_interface, default_channel = args.bus_defaults
+    try:
+        args.interface, args.channel, args.bus_options = bus_config.resolve(
+            args.interface, args.channel, args.bitrate, default_interface, default_channel)
+    except bus_config.BusSettingError as exc:
+        args.parser.error(f"argument {exc.option}: {exc.message}")
+
+
+def session_bus_options(args: argparse.Namespace) -> dict[str, Any]:
+    """``SessionConfig(**session_bus_options(args))``: the bus settings beyond interface/channel."""
+    return {"bus_options": tuple(sorted(getattr(args, "bus_options", {}).items()))}
 
 
 def add_rig_args(p: argparse.ArgumentParser) -> None:

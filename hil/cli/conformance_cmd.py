@@ -14,7 +14,7 @@ import time
 from typing import Any
 
 from hil.cli.commands import help_of
-from hil.cli.common import add_bus_args
+from hil.cli.common import add_bus_args, add_debug
 from hil.cli.validate import output_file
 from hil.conformance import Report, all_names, run_embedded, run_on_bus
 
@@ -40,6 +40,7 @@ def register(sub: Any) -> None:
                    help="with --channel: lockstep with `python -m hil rig --lockstep` in another "
                    "process, through time grants on the bus (default off: real time)")
     p.add_argument("--list", action="store_true", help="list the check names and exit (default off)")
+    add_debug(p)
     p.set_defaults(func=run)
 
 
@@ -72,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
     if embedded:
         report = run_embedded(node, args.patterns, test_port=not args.no_test_port)
     else:
-        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep)
+        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep,
+                            bus_options=args.bus_options)
     wall = time.perf_counter() - wall0
     print_table(report)
     where = "virtual (lockstep)" if embedded or args.lockstep else "wall-clock"

@@ -74,7 +74,8 @@ def run(args: argparse.Namespace) -> int:
         args.parser.error("argument --time-scale: not with --lockstep (lockstep has no wall clock)")
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
-    with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2) as buses:
+    opts = args.bus_options
+    with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2, **opts) as buses:
         forward = log.on_message_received if log else None
         if args.lockstep:
             rig = Rig(buses, params, seed=args.seed, log=forward)

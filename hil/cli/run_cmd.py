@@ -15,12 +15,21 @@ import dataclasses
 import json
 import sys
 import time
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from hil.atomic import atomic_file, check_new_dir, finished_or_removed, partial_path, staged_dir
 from hil.cli.commands import help_of
-from hil.cli.common import add_bus_args, add_debug, add_rig_args, add_time_scale, log_file
-from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file
+from hil.cli.common import (
+    add_bus_args,
+    add_debug,
+    add_rig_args,
+    add_time_scale,
+    log_file,
+    session_bus_options,
+)
+from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file, refuse_given
 from hil.physical import RigParams
 from hil.report.status import StatusLine
 from hil.rig import Rig
@@ -87,11 +96,12 @@ def register(sub: Any) -> None:
                    help=f"how long the master waits after SYNC for the FEEDBACKs [ms], in "
                    f"[{wlo:g}, {whi:g}] and at most half the period (default "
                    f"{FEEDBACK_WINDOW_US / 1000:g}, SPEC.md)")
-    p.add_argument("--movements", type=_movements, default=_NAMES, metavar="LIST",
-                   help=f"the Table 5.5 movements to run, from {','.join(_NAMES)} (default all)")
-    p.add_argument("--repeat", type=bounded_int(1, 100), default=1,
-                   help="run the movements this many times, in [1, 100] (default 1; 3 makes "
-                   "a 71 s real-time run)")
+    p.add_argument("--movements", type=_movements, default=None, metavar="LIST",
+                   help=f"movements job: the Table 5.5 movements to run, from {','.join(_NAMES)} "
+                   "(default all)")
+    p.add_argument("--repeat", type=bounded_int(1, 100), default=None,
+                   help="movements job: run the movements this many times, in [1, 100] (default "
+                   "1; 3 makes a 71 s real-time run)")
     p.add_argument("--job", choices=JOBS, default=None,
                    help="chapter5: identify, tune, then the movements, with a report (default with "
                    "the rig in this process); movements: commission, then the movements on the "
@@ -100,8 +110,11 @@ def register(sub: Any) -> None:
                    help="the emulated robot in this process: as-built (chapter 5's, default) or "
                    "design (Table 3.3)")
     p.add_argument("--out", type=output_dir, default=None,
-                   help="chapter5 job: folder for results.json, report.md, figures and CAN logs "
-                   "(default runs/<UTC timestamp>/)")
+                   help="chapter5 job: a new folder for results.json, report.md, figures and CAN "
+                   "logs, written whole at the end of the run (default runs/<UTC timestamp>/)")
+    p.add_argument("--force", action="store_true",
+                   help="with --out: replace an existing folder, once this run completes "
+                   "(default off: an existing --out is refused)")
     p.add_argument("--quiet", action="store_true", help="no status line (default: one on a terminal)")
     p.add_argument("--scenario", default=None, metavar="PATH",
                    help="run a fault scenario (hil/scenarios/*.toml) instead; exit 0 only if its "
@@ -130,12 +143,43 @@ def _check(args: argparse.Namespace) -> None:
             f"ms at {args.rate:g} Hz), got {args.feedback_window:g}")
 
 
+#: options that --scenario does not use (the scenario file names its own job, robot and rate)
+NOT_WITH_SCENARIO = ("--rate", "--robot", "--out", "--force", "--job", "--movements", "--repeat",
+                     "--fdc", "--feedback-window", "--realtime", "--external-rig", "--lockstep",
+                     "--time-scale", "--noise-bits", "--inductance", "--interface", "--channel",
+                     "--bitrate")
+
+
+def _check_job(args: argparse.Namespace, job: str) -> None:
+    """Options the job would ignore, and the output folder, before the work starts."""
+    if args.scenario is not None:
+        refuse_given(args, args.parser, NOT_WITH_SCENARIO,
+                     "not with --scenario (the scenario file names its own job, robot and rate)")
+        return
+    if job == "chapter5":
+        refuse_given(args, args.parser, ("--movements", "--repeat"),
+                     "only with --job movements (the chapter5 job runs all four movements once)")
+        check_new_dir(chapter5_out(args), args.force, "--out")
+    else:
+        refuse_given(args, args.parser, ("--out", "--force"),
+                     "only with the chapter5 job (--job movements writes --json and --log)")
+
+
+def chapter5_out(args: argparse.Namespace) -> Path:
+    """The chapter-5 job's folder: ``--out``, else ``runs/<UTC timestamp>/`` (fixed once)."""
+    if args.out is None:
+        args.out = Path("runs") / time.strftime("%Y%m%dT%H%M%SZ", time.gmtime())
+    out: Path = args.out
+    return out
+
+
 def run(args: argparse.Namespace) -> int:
+    job = args.job or ("movements" if args.external_rig else "chapter5")
+    _check_job(args, job)
     if args.scenario is not None:
         from hil.cli.scenarios_cmd import run_one
         return run_one(args.scenario, args.log_path, args.json_path)
     _check(args)
-    job = args.job or ("movements" if args.external_rig else "chapter5")
     base = ROBOTS[args.robot]()
     params = dataclasses.replace(base, resolver_noise_bits=args.noise_bits,
                                  inductance=base.inductance or args.inductance)
@@ -153,25 +197,29 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     from master.chapter5 import Chapter5Config
 
     rate = args.rate
-    out_dir = args.out if args.out is not None else Path("runs") / time.strftime(
-        "%Y%m%dT%H%M%SZ", time.gmtime())
-    output.prepare(out_dir)  # checked before the run, not after it
-    log_path = str(out_dir / output.LOG_NAME)  # candump in the folder, copied to --log after
-    cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
-                        realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
-                        params=params, feedback_window_s=args.feedback_window / 1000.0)
-    ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
-    status = StatusLine(sys.stderr, enabled=not args.quiet)
-    outcome = run_chapter5_session(cfg, ch5, status)
-    meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,
-            "fdc_pole": ch5.experiment.fdc_pole}
-    status.update(f"writing {out_dir}", 1.0, outcome.virtual_s, outcome.frames, force=True)
-    doc = output.write(out_dir, outcome, meta)
-    status.finish()
+    out_dir = chapter5_out(args)
+    started = datetime.now()
+    # the run writes into a hidden folder beside --out, moved into place whole at the end
+    # (hil.atomic): killed or failed at any point, --out is as it was, or absent
+    with staged_dir(out_dir, args.force) as tmp:
+        log_path = str(tmp / output.LOG_NAME)  # candump in the folder, copied to --log after
+        cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
+                            realtime=args.realtime, period_s=1.0 / rate, log_path=log_path,
+                            params=params, feedback_window_s=args.feedback_window / 1000.0,
+                            **session_bus_options(args))
+        ch5 = Chapter5Config(experiment=ExperimentConfig(fdc=args.fdc))
+        status = StatusLine(sys.stderr, enabled=not args.quiet)
+        outcome = run_chapter5_session(cfg, ch5, status)
+        meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,
+                "fdc_pole": ch5.experiment.fdc_pole}
+        status.update(f"writing {out_dir}", 1.0, outcome.virtual_s, outcome.frames, force=True)
+        doc = output.write(tmp, outcome, meta, started)
+        status.finish()
     if args.log_path:
-        output.convert_log(Path(log_path), Path(args.log_path))
+        output.convert_log(out_dir / output.LOG_NAME, Path(args.log_path), started)
     if args.json_path:
-        results.write(Path(args.json_path), doc)
+        with atomic_file(args.json_path) as part:
+            results.write(part, doc)
     print_table(outcome.result.movements)
     sel = outcome.result.selection
     if sel is not None:
@@ -189,23 +237,33 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
 def run_movements(args: argparse.Namespace, params: RigParams) -> int:
     """Commission, then the Table 5.5 movements with IJ and FDC on the design data's Θ."""
     rate = args.rate
+    log_part = Path(args.log_path) if args.log_path else None
     cfg = SessionConfig(interface=args.interface, channel=args.channel, seed=args.seed,
-                        realtime=args.realtime, period_s=1.0 / rate, log_path=args.log_path,
+                        realtime=args.realtime, period_s=1.0 / rate,
+                        log_path=str(partial_path(log_part)) if log_part else None,
                         external_rig=args.external_rig, lockstep=args.lockstep,
                         time_scale=args.time_scale, params=params,
-                        feedback_window_s=args.feedback_window / 1000.0)
-    movements = tuple(mv for mv in MOVEMENTS if mv.name in args.movements) * args.repeat
+                        feedback_window_s=args.feedback_window / 1000.0,
+                        **session_bus_options(args))
+    names = args.movements or _NAMES
+    movements = tuple(mv for mv in MOVEMENTS if mv.name in names) * (args.repeat or 1)
     exp_cfg = ExperimentConfig(fdc=args.fdc, movements=movements)
     wall0 = time.perf_counter()
     held: dict[str, Master] = {}
 
+    status = StatusLine(sys.stderr, enabled=not args.quiet)
+
     async def job(mst: Master, rig: Rig | None) -> tuple[list[MovementResult], float]:
-        results = await Experiment(mst, exp_cfg).run_all()
+        results = await Experiment(mst, exp_cfg).run_all(
+            progress=lambda k, n: status.update(f"movement {k + 1}/{n}", k / n, mst.clock.now(),
+                                                None))
         return results, mst.clock.now()
 
     try:
-        results, virtual_s = run_session(cfg, job, started=lambda mst: held.update(m=mst))
+        with finished_or_removed(log_part):  # the log is complete at --log, or absent
+            results, virtual_s = run_session(cfg, job, started=lambda mst: held.update(m=mst))
     finally:
+        status.finish()
         rt = _rt_stats(held.get("m"))
         if rt is not None:
             print(rt.describe("master"), file=sys.stderr)
@@ -218,8 +276,8 @@ def run_movements(args: argparse.Namespace, params: RigParams) -> int:
                                "movements": [r.summary() for r in results]}
         if rt is not None:
             doc.update(rt.summary("rt_"))
-        with open(args.json_path, "w") as f:
-            json.dump(doc, f, indent=2)
+        with atomic_file(args.json_path) as part:
+            part.write_text(json.dumps(doc, indent=2))
     return 0
 
 
@@ -237,14 +295,16 @@ def _rt_stats(mst: Master | None) -> RtStats | None:
 
 
 def print_table(results: list[MovementResult]) -> None:
-    """A table like Table 5.6."""
-    by = {(r.name, r.scheme.split("-")[0]): r for r in results}
+    """A table like Table 5.6; with repetitions, one row per movement and repetition, numbered."""
+    reps: dict[tuple[str, str], list[MovementResult]] = {}
+    for r in results:
+        reps.setdefault((r.name, r.scheme.split("-")[0]), []).append(r)
     print("Test       Max joint angle error [deg]          Max tip error [mm]")
     print("movement   FDC j1   FDC j2    IJ j1    IJ j2       FDC       IJ")
     for name in sorted({r.name for r in results}, key=["I", "II", "III", "IV"].index):
-        f, i = by.get((name, "fdc")), by.get((name, "ij"))
-        if f is None or i is None:
-            continue
-        print(f"{name:<8} {f.max_joint_error_deg[0]:8.2f} {f.max_joint_error_deg[1]:8.2f} "
-              f"{i.max_joint_error_deg[0]:8.2f} {i.max_joint_error_deg[1]:8.2f} "
-              f"{f.max_tip_error_mm:9.2f} {i.max_tip_error_mm:8.2f}")
+        fs, is_ = reps.get((name, "fdc"), []), reps.get((name, "ij"), [])
+        for k, (f, i) in enumerate(zip(fs, is_)):
+            label = name if len(fs) == 1 else f"{name} ({k + 1})"
+            print(f"{label:<8} {f.max_joint_error_deg[0]:8.2f} {f.max_joint_error_deg[1]:8.2f} "
+                  f"{i.max_joint_error_deg[0]:8.2f} {i.max_joint_error_deg[1]:8.2f} "
+                  f"{f.max_tip_error_mm:9.2f} {i.max_tip_error_mm:8.2f}")

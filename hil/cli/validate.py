@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -78,7 +78,10 @@ def float_pair(lo: float, hi: float, unit: str = "", *, lo_open: bool = False,
 
 
 def output_dir(text: str) -> Path:
-    """A directory that exists or can be created, and in which we can write."""
+    """A directory that exists or can be created, and in which we can write (not the current
+    directory, not '')."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("must be a folder name, got ''")
     p = Path(text)
     probe = p
     while not probe.exists() and probe != probe.parent:
@@ -101,6 +104,27 @@ def output_file(text: str) -> str:
     if not folder.is_dir() or not os.access(folder, os.W_OK | os.X_OK):
         raise argparse.ArgumentTypeError(f"cannot write {text!r}: no writable folder {str(folder)!r}")
     return text
+
+
+def given(args: argparse.Namespace, parser: argparse.ArgumentParser, option: str) -> bool:
+    """Whether ``option`` (e.g. ``"--rate"``) was given a value other than its default."""
+    for act in parser._actions:
+        if option in act.option_strings:
+            return bool(getattr(args, act.dest, act.default) != act.default)
+    raise KeyError(option)
+
+
+def refuse_given(args: argparse.Namespace, parser: argparse.ArgumentParser,
+                 options: Sequence[str], why: str) -> None:
+    """A usage error for the first of ``options`` given that the command would ignore:
+    ``error: argument --movements: only with --job movements ...`` (exit code 2). Options the
+    parser does not define are skipped, so one list serves commands that differ a little."""
+    for opt in options:
+        try:
+            if given(args, parser, opt):
+                parser.error(f"argument {opt}: {why}")
+        except KeyError:
+            continue
 
 
 class OneLineErrorParser(argparse.ArgumentParser):

@@ -7,6 +7,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
+from typing import Any
 
 import can
 
@@ -73,11 +74,12 @@ def _stamped_buses() -> Iterator[list[can.BusABC]]:
 
 
 def run_on_bus(interface: str, channel: str | None, node: int, only: Sequence[str] | None = None,
-               rot_offset: int | None = None, lockstep: bool = False) -> Report:
+               rot_offset: int | None = None, lockstep: bool = False,
+               bus_options: dict[str, Any] | None = None) -> Report:
     """Run the suite against node ``node`` on a real bus (no test port): on the wall clock, or,
     with ``lockstep``, in virtual time granted to a rig in another process (``python -m hil rig
-    --lockstep``, :mod:`master.lockstep`)."""
-    with node_buses(interface, channel, 1) as buses:
+    --lockstep``, :mod:`master.lockstep`). ``bus_options`` go to ``can.Bus`` (``bitrate``, ...)."""
+    with node_buses(interface, channel, 1, **(bus_options or {})) as buses:
         if not lockstep:
             link = NodeLink(buses[0], WallClock(), node, resolution_s=WALL_STEP_S)
             return asyncio.run(run_checks(link, None, Tolerance.for_wall_clock(), only, rot_offset))

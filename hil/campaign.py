@@ -36,11 +36,14 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import multiprocessing
+import multiprocessing.connection
 import os
+import signal
 import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from itertools import product
 from typing import Any
@@ -148,7 +151,55 @@ def parse_seeds(text: str) -> list[int]:
             raise ValueError(f"--seeds: expected e.g. 0-7 or 1,4,9; got {text!r}") from None
     if not seeds:
         raise ValueError(f"--seeds: no seed in {text!r}")
+    bad = [v for v in seeds if not 0 <= v <= SEED_MAX]
+    if bad:
+        raise ValueError(f"--seeds: each seed must be in [0, {SEED_MAX}] (as `hil run --seed`), "
+                         f"got {bad[0]}")
     return sorted(set(seeds))
+
+
+#: the largest seed (``hil run --seed``: 32 bits)
+SEED_MAX = 2**32 - 1
+#: the most runs a campaign starts without ``--confirm-large``
+MAX_RUNS_UNCONFIRMED = 500
+#: a run's wall time for the estimate shown before a campaign starts [s]: the default experiment
+#: (commissioning and the four movements, both schemes) took 6-9 s on the project's 2-core machine;
+#: a scenario run is of the same order
+RUN_ESTIMATE_S = 8.0
+
+
+def count_runs(scenarios: Sequence[str | None], seeds: Sequence[int],
+               sets: Sequence[tuple[str, list[Any]]]) -> int:
+    """How many runs :func:`grid` makes (computed without making them)."""
+    n = len(scenarios) * len(seeds)
+    for _, values in sets:
+        n *= len(values)
+    return n
+
+
+def estimate_s(runs: int, workers: int) -> float:
+    """Wall time of ``runs`` runs on ``workers`` processes [s], from :data:`RUN_ESTIMATE_S`."""
+    return math.ceil(runs / max(1, workers)) * RUN_ESTIMATE_S
+
+
+def _seed_range(part: str) -> tuple[int, int] | None:
+    lo, sep, hi = part.partition("-")
+    return (int(lo), int(hi)) if sep else None
+
+
+def seed_count(text: str) -> int:
+    """How many seeds ``--seeds`` names, without listing them (``0-1000000000`` is cheap)."""
+    n = 0
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        try:
+            rng = _seed_range(part)
+        except ValueError:
+            raise ValueError(f"--seeds: expected e.g. 0-7 or 1,4,9; got {text!r}") from None
+        n += (rng[1] - rng[0] + 1) if rng is not None else 1
+    return n
 
 
 def _value(text: str) -> Any:
@@ -202,8 +253,13 @@ def movements(text: str) -> tuple[Movement, ...]:
 def _check_simple(key: str, value: Any) -> None:
     if key == "noise_bits" and not 0 <= value <= 8:
         raise ValueError(f"--set noise_bits: must be 0..8, got {value}")
-    if key == "rate" and not value > 0:
-        raise ValueError(f"--set rate: must be > 0, got {value}")
+    if key == "rate":
+        from hil.cli.run_cmd import RATE_RANGE_HZ  # the range `hil run --rate` accepts
+
+        lo, hi = RATE_RANGE_HZ
+        if not (math.isfinite(value) and lo <= value <= hi):
+            raise ValueError(f"--set rate: must be a number in [{lo:g}, {hi:g}] Hz (as `hil run "
+                             f"--rate`), got {value}")
     if key == "fdc" and value not in ("pd", "vd"):
         raise ValueError(f"--set fdc: pd or vd, got {value!r}")
     if key == "movements":
@@ -224,8 +280,9 @@ def check_override(key: str, value: Any) -> None:
         names = {f.name for f in dataclasses.fields(cls)}
         if name not in names:
             raise ValueError(f"--set {key}: {cls.__name__} has no field {name!r}")
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"--set {key}: a scale factor is a number, got {value!r}")
+        if (isinstance(value, bool) or not isinstance(value, (int, float))
+                or not math.isfinite(value) or value <= 0):
+            raise ValueError(f"--set {key}: a scale factor is a finite number > 0, got {value!r}")
         return
     raise ValueError(f"--set: unknown key {key!r}; accepted: {', '.join(_SIMPLE)}, arm.FIELD, "
                      "motor.FIELD")
@@ -299,54 +356,146 @@ def _run_one(spec: RunSpec) -> Row:
 
 # ---------------------------------------------------------------------------------- schedulers
 Progress = Callable[[int, int], None]
+#: called in this process with each row as its run ends (to write it to disk at once)
+OnRow = Callable[[Row], None]
+
+
+def spec_of(row: Row) -> RunSpec:
+    """The spec a row is the result of."""
+    return RunSpec(row.scenario, tuple(sorted(row.overrides.items())), row.seed)
 
 
 def run_campaign(specs: Sequence[RunSpec], workers: int | None = None, dask_address: Any = None,
-                 progress: Progress | None = None) -> list[Row]:
+                 progress: Progress | None = None, on_row: OnRow | None = None,
+                 done: Sequence[Row] = ()) -> list[Row]:
     """Run every spec; rows in the specs' sorted order. ``dask_address``: a scheduler address or a
-    ``dask.distributed`` cluster object (e.g. a ``LocalCluster``); else a local process pool of
-    ``workers`` (default: every core; 1 = in this process)."""
+    ``dask.distributed`` cluster object (e.g. a ``LocalCluster``); else local worker processes,
+    ``workers`` at a time (default: every core; 1 = in this process). ``on_row(row)`` is called as
+    each run ends; ``done``: rows already run (``--resume``), whose specs are not run again. A
+    worker that dies (killed, out of memory) gives its run a row whose ``error`` says so; the other
+    runs go on."""
     specs = sorted(specs, key=RunSpec.sort_key)
-    done = 0
+    have = {spec_of(r).sort_key(): r for r in done}
+    todo = [s for s in specs if s.sort_key() not in have]
+    count = len(have)
 
-    def tick() -> None:
-        nonlocal done
-        done += 1
+    def finished(row: Row) -> None:
+        nonlocal count
+        count += 1
+        have[spec_of(row).sort_key()] = row
+        if on_row is not None:
+            on_row(row)
         if progress is not None:
-            progress(done, len(specs))
+            progress(count, len(specs))
 
-    rows: list[Row] = []
     if dask_address is not None:
-        rows = _run_dask(specs, dask_address, tick)
+        _run_dask(todo, dask_address, finished)
     else:
         n = workers if workers is not None else (os.cpu_count() or 1)
         if n < 1:
             raise ValueError(f"--workers: must be >= 1, got {n}")
-        if n == 1 or len(specs) == 1:
-            for spec in specs:
-                rows.append(run_one(spec))
-                tick()
+        if n == 1 or len(todo) == 1:
+            for spec in todo:
+                finished(run_one(spec))
         else:
-            with ProcessPoolExecutor(max_workers=min(n, len(specs))) as pool:
-                futures = [pool.submit(run_one, spec) for spec in specs]
-                for _ in as_completed(futures):
-                    tick()
-                rows = [f.result() for f in futures]
-    by = {RunSpec(r.scenario, tuple(sorted(r.overrides.items())), r.seed).sort_key(): r for r in rows}
-    return [by[s.sort_key()] for s in specs]
+            _run_processes(todo, n, finished)
+    return [have[s.sort_key()] for s in specs]
 
 
-def _run_dask(specs: Sequence[RunSpec], address: Any, tick: Callable[[], None]) -> list[Row]:
+def failed_row(spec: RunSpec, error: str) -> Row:
+    """The row of a run that gave no result of its own (its worker died)."""
+    return Row(spec.scenario, spec.seed, dict(spec.overrides), {}, {}, 0.0, error)
+
+
+def _child(spec: RunSpec, conn: Any) -> None:
+    """A worker process: one run, its row sent back. Ctrl-C is the parent's to handle (it ends
+    the workers), so a worker ignores it and prints no traceback."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    conn.send(run_one(spec))
+    conn.close()
+
+
+def _run_processes(specs: Sequence[RunSpec], n: int, finished: Callable[[Row], None]) -> None:
+    """Each run in a process of its own, ``n`` at a time, so that a worker's death (a signal, the
+    kernel's OOM killer) costs its run only: its row records how the process ended."""
+    ctx = multiprocessing.get_context("fork")
+    pending = list(specs)
+    running: dict[Any, tuple[Any, RunSpec]] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < n:
+                spec = pending.pop(0)
+                recv, send = ctx.Pipe(duplex=False)
+                proc = ctx.Process(target=_child, args=(spec, send), daemon=True)
+                proc.start()
+                send.close()
+                running[recv] = (proc, spec)
+            for conn in multiprocessing.connection.wait(list(running)):
+                proc, spec = running.pop(conn)  # type: ignore[call-overload]
+                try:
+                    row = conn.recv()
+                except EOFError:  # the process ended without sending its row
+                    proc.join()
+                    code = proc.exitcode
+                    how = (f"killed by signal {-code} ({signal.Signals(-code).name})"
+                           if code is not None and code < 0 else f"exit code {code}")
+                    row = failed_row(spec, f"WorkerDied: the worker process running this run "
+                                     f"ended without a result ({how})")
+                conn.close()
+                proc.join()
+                finished(row)
+    finally:  # Ctrl-C or an error here: end the workers still running
+        for proc, _ in running.values():
+            proc.terminate()
+        for proc, _ in running.values():
+            proc.join()
+
+
+def _run_dask(specs: Sequence[RunSpec], address: Any, finished: Callable[[Row], None]) -> None:
     try:
         from dask.distributed import Client
         from dask.distributed import as_completed as dask_completed
     except ImportError:
         raise ValueError("--dask needs dask.distributed: pip install 'icddr-hil[cluster]'") from None
+    if not specs:
+        return
     with Client(address) as client:
         futures = client.map(run_one, specs, pure=False)
-        for _ in dask_completed(futures):
-            tick()
-        return list(client.gather(futures))
+        spec_by = {f.key: s for f, s in zip(futures, specs)}
+        for fut in dask_completed(futures):
+            try:
+                row = fut.result()
+            except Exception as exc:  # a worker lost (KilledWorker): the run's row says so
+                row = failed_row(spec_by[fut.key], f"{type(exc).__name__}: {exc}")
+            finished(row)
+
+
+def rows_path(table_path: str) -> str:
+    """The JSON Lines file of rows beside a table: ``t.json`` -> ``t.rows.jsonl``."""
+    root, ext = os.path.splitext(table_path)
+    return f"{root if ext.lower() == '.json' else table_path}.rows.jsonl"
+
+
+def row_line(row: Row) -> str:
+    """One row as one line of JSON (written, flushed and synced as its run ends)."""
+    return json.dumps(row.as_dict(), sort_keys=True) + "\n"
+
+
+def read_rows(path: str) -> list[Row]:
+    """The rows in a JSON Lines file; a last line cut short by a kill is left out (its run is run
+    again), any other bad line is an error naming the file and line."""
+    rows: list[Row] = []
+    with open(path) as f:
+        lines = f.readlines()
+    for i, line in enumerate(lines, 1):
+        try:
+            d = json.loads(line)
+            rows.append(Row(**d))
+        except (ValueError, TypeError) as exc:
+            if i == len(lines) and not line.endswith("\n"):
+                break  # the run that was being written when the campaign was killed
+            raise ValueError(f"{path}:{i}: not a campaign row ({exc})") from None
+    return rows
 
 
 def table(rows: Iterable[Row]) -> dict[str, Any]:

@@ -91,11 +91,32 @@ class Served:
             self.error = exc
 
 
+#: how far :func:`warm_up` runs its throw-away rig [s of virtual time]: past boot-up, through the
+#: batched cycles and the compiled quiet slices, so that every numba kernel is loaded
+WARM_UP_S = 0.05
+_warmed: set[tuple[Any, ...]] = set()
+
+
+def warm_up(params: RigParams | None = None, node_ids: Sequence[int] = (1, 2)) -> None:
+    """Load the numba kernels (the plant's, the quiet slices') by running a throw-away rig on a
+    private in-process channel, once per process and robot. Without it the served rig's first
+    step compiles them while its clock stands at 0 for a second or more of wall time (tools facing
+    it time out), then catches up in a burst."""
+    key = (repr(params), tuple(node_ids))
+    if key in _warmed:
+        return
+    with node_buses("virtual", None, len(node_ids)) as buses:
+        Rig(buses, params, seed=0, node_ids=node_ids).run_for(WARM_UP_S)
+    _warmed.add(key)
+
+
 @contextmanager
 def serve(interface: str = "virtual", channel: str | None = None, seed: int = 0, realtime: bool = True,
           params: RigParams | None = None, node_ids: Sequence[int] = (1, 2), chunk_s: float = 0.0005,
           max_lag_s: float = 0.05) -> Iterator[Served]:
-    """Serve the emulated axes on ``interface``/``channel`` until the block ends."""
+    """Serve the emulated axes on ``interface``/``channel`` until the block ends; they answer as
+    soon as this returns (the compiled kernels are loaded first: :func:`warm_up`)."""
+    warm_up(params, node_ids)
     with node_buses(interface, channel, len(node_ids)) as buses:
         rig = Rig(buses, params, seed=seed, node_ids=node_ids)
         served = Served(rig, realtime, chunk_s, max_lag_s)

@@ -35,6 +35,8 @@ class MovementResult:
     t_s: list[float] = field(default_factory=list)
     joint_error_deg: list[tuple[float, float]] = field(default_factory=list)
     tip_error_mm: list[float] = field(default_factory=list)
+    #: the demanded joint angles (Eq 5-3 cycloids from where the arm started) at ``t_s`` [deg]
+    reference_deg: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict[str, object]:
         return {"name": self.name, "scheme": self.scheme,
@@ -236,6 +238,7 @@ class Experiment:
             mv.name, scheme, float(np.max(tip)),
             (float(jerr[imax[0], 0]), float(jerr[imax[1], 1])),
             t.tolist(), [(float(r[0]), float(r[1])) for r in jerr], tip.tolist(),
+            [(float(r[0]), float(r[1])) for r in np.degrees(Ad)],
         )
 
     async def run_all(self, progress: Callable[[int, int], None] | None = None

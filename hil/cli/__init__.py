@@ -62,8 +62,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     resolve_bus_args(args)  # --interface/--channel/--bitrate with python-can's configuration
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("error: interrupted", file=sys.stderr)
+    except KeyboardInterrupt as exc:
+        print(f"error: {exc or 'interrupted'}", file=sys.stderr)
         return 130
     except (IcddrError, ValueError, OSError) as exc:
         if args.debug:

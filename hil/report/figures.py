@@ -29,29 +29,33 @@ def _save(fig: plt.Figure, path: Path) -> str:
     return path.name
 
 
-def excitation(path: Path, run: RunData, fig_name: str) -> str:
-    """Figs 5.5/5.6: inputs, measured angles, and the filter's velocities and accelerations."""
+def excitation(path: Path, run: RunData, fig_name: str, label: str = "") -> str:
+    """Figs 5.5/5.6: inputs, measured angles, and the filter's velocities and accelerations; joint 1
+    in the left column beside joint 2 in the right (one over the other, joint 2 hid joint 1)."""
     s = samples_from_positions(run.A, run.U, run.dt)
     assert s.W is not None and s.Acc is not None
     t = np.arange(len(run.A)) * run.dt
     rows = [("input U [counts]", run.U), ("measured angle A [deg]", np.degrees(run.A)),
             ("velocity (Eq 3-30) [deg/s]", np.degrees(s.W)),
             ("acceleration (Eq 3-30 twice) [deg/s²]", np.degrees(s.Acc))]
-    fig, axes = plt.subplots(len(rows), 1, figsize=(9, 9), sharex=True)
-    for ax, (label, y) in zip(axes, rows):
+    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 9), sharex=True)
+    for r, (ylabel, y) in enumerate(rows):
         for j in range(2):
-            ax.plot(t, y[:, j], lw=1, label=JOINT[j])
-        ax.set_ylabel(label, fontsize=8)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="best")
-    axes[-1].set_xlabel("time [s]")
-    axes[0].set_title(f"{fig_name}: square waves, level {run.spec.level:g}, {run.spec.samples} "
-                      f"samples at {1 / run.dt:g} Hz, joint 2 delayed by {run.phase * 360:.0f}° "
-                      "of its period")
+            ax = axes[r, j]
+            ax.plot(t, y[:, j], lw=1, color=f"C{j}", label=JOINT[j])
+            ax.set_ylabel(ylabel, fontsize=8)
+            ax.grid(alpha=0.3)
+            if r == 0:
+                ax.set_title(JOINT[j])
+    for j in range(2):
+        axes[-1, j].set_xlabel("time [s]")
+    fig.suptitle(f"{fig_name}: square waves, level {run.spec.level:g}, {run.spec.samples} samples at "
+                 f"{1 / run.dt:g} Hz, joint 2 delayed by {run.phase * 360:.0f}° of its period"
+                 + (f"\n{label}" if label else ""), fontsize=10)
     return _save(fig, path)
 
 
-def stepwise(path: Path, res: Chapter5Result, truth: Sequence[float] | None) -> str:
+def stepwise(path: Path, res: Chapter5Result, truth: Sequence[float] | None, label: str = "") -> str:
     """Fig 5.7: recursive estimates sample by sample (level 6000), with the rig's Θ dashed."""
     fig, axes = plt.subplots(1, 5, figsize=(15, 3.4), sharex=True)
     units = ["counts s²/rad"] * 3 + ["counts s/rad"] * 2
@@ -68,31 +72,42 @@ def stepwise(path: Path, res: Chapter5Result, truth: Sequence[float] | None) -> 
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
     fig.suptitle(f"Fig 5.7: stepwise estimates, level {res.runs[-1].spec.level:g} "
-                 f"(samples {STEPWISE_SKIP} onward; before, the RLS start-up)", fontsize=10)
+                 f"(samples {STEPWISE_SKIP} onward; before, the RLS start-up)"
+                 + (f"; {label}" if label else ""), fontsize=10)
     return _save(fig, path)
 
 
-def movement(path: Path, fdc: MovementResult, ij: MovementResult, fig_name: str) -> str:
-    """Figs 5.8-5.11: joint tracking errors and tip error against time, both schemes."""
-    fig, axes = plt.subplots(3, 1, figsize=(8, 8), sharex=True)
-    for ax, r, scheme in ((axes[0], fdc, "FDC"), (axes[1], ij, "IJ")):
+def movement(path: Path, fdc: MovementResult, ij: MovementResult, fig_name: str,
+             label: str = "") -> str:
+    """Figs 5.8-5.11: the reference trajectory, joint tracking errors and tip error against time,
+    both schemes."""
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    ref = np.asarray(fdc.reference_deg)
+    if len(ref):
+        for j in range(2):
+            axes[0].plot(fdc.t_s, ref[:, j], lw=1.2, label=f"reference, {JOINT[j]}")
+    axes[0].set_ylabel("reference angle [deg]")
+    axes[0].legend(fontsize=8)
+    axes[0].grid(alpha=0.3)
+    for ax, r, scheme in ((axes[1], fdc, "FDC"), (axes[2], ij, "IJ")):
         e = np.asarray(r.joint_error_deg)
         for j in range(2):
             ax.plot(r.t_s, e[:, j], lw=1, label=f"{scheme}, {JOINT[j]}")
         ax.set_ylabel("tracking error [deg]")
         ax.legend(fontsize=8)
         ax.grid(alpha=0.3)
-    axes[2].plot(fdc.t_s, fdc.tip_error_mm, lw=1, label="FDC")
-    axes[2].plot(ij.t_s, ij.tip_error_mm, lw=1, label="IJ")
-    axes[2].set_ylabel("tip position error [mm]")
-    axes[2].set_xlabel("time from the start of the movement [s]")
-    axes[2].legend(fontsize=8)
-    axes[2].grid(alpha=0.3)
-    axes[0].set_title(f"{fig_name}: movement {fdc.name}")
+    axes[3].plot(fdc.t_s, fdc.tip_error_mm, lw=1, label="FDC")
+    axes[3].plot(ij.t_s, ij.tip_error_mm, lw=1, label="IJ")
+    axes[3].set_ylabel("tip position error [mm]")
+    axes[3].set_xlabel("time from the start of the movement [s]")
+    axes[3].legend(fontsize=8)
+    axes[3].grid(alpha=0.3)
+    axes[0].set_title(f"{fig_name}: movement {fdc.name}" + (f"\n{label}" if label else ""),
+                      fontsize=10)
     return _save(fig, path)
 
 
-def ij_search(path: Path, trials: Sequence[Trial]) -> str:
+def ij_search(path: Path, trials: Sequence[Trial], label: str = "") -> str:
     """The IJ search: each candidate's score against ζ, one curve per natural frequency."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
     for j, ax in enumerate(axes):
@@ -108,25 +123,28 @@ def ij_search(path: Path, trials: Sequence[Trial]) -> str:
         ax.set_ylabel("max tracking error in the trial [deg]")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    if label:
+        fig.suptitle(f"IJ search; {label}", fontsize=10)
     return _save(fig, path)
 
 
-def write_all(folder: Path, res: Chapter5Result, truth: Sequence[float] | None) -> dict[str, str]:
-    """Every figure; returns {key: file name}."""
+def write_all(folder: Path, res: Chapter5Result, truth: Sequence[float] | None,
+              label: str = "") -> dict[str, str]:
+    """Every figure, each naming its run (``label``); returns {key: file name}."""
     out: dict[str, str] = {}
     names = {5000.0: "Fig 5.5", 6000.0: "Fig 5.6"}
     for n, run in enumerate(res.runs):
         fig = names.get(run.spec.level, f"run {n + 1}")
         out[f"excitation_{n}"] = excitation(folder / f"fig5_{5 + min(n, 1)}_excitation_"
-                                            f"{run.spec.level:g}.png", run, fig)
+                                            f"{run.spec.level:g}.png", run, fig, label)
     if res.stepwise:
-        out["stepwise"] = stepwise(folder / "fig5_7_stepwise.png", res, truth)
+        out["stepwise"] = stepwise(folder / "fig5_7_stepwise.png", res, truth, label)
     by = {(r.name, r.scheme.split("-")[0]): r for r in res.movements}
     for k, name in enumerate(("I", "II", "III", "IV")):
         fdc, ij = by.get((name, "fdc")), by.get((name, "ij"))
         if fdc is not None and ij is not None:
             out[f"movement_{name}"] = movement(folder / f"fig5_{8 + k}_movement_{name}.png", fdc, ij,
-                                               f"Fig 5.{8 + k}")
+                                               f"Fig 5.{8 + k}", label)
     if res.ij_trials:
-        out["ij_search"] = ij_search(folder / "ij_search.png", res.ij_trials)
+        out["ij_search"] = ij_search(folder / "ij_search.png", res.ij_trials, label)
     return out

@@ -58,9 +58,9 @@ def test_report_statements_follow_the_numbers() -> None:
     not all movements at the factor 5, and the figures are referenced."""
     good = markdown.build(doc(), {"movement_I": "m1.png", "stepwise": "s.png"})
     W = markdown.WORDS
-    assert f"worst error against the rig's is 0.0 % (Θ1), {W['within']} the issue's 10 %" in good
+    assert f"worst error against the rig's is 0.0 % (Θ1), {W['within']} this report's bound of 10 %" in good
     assert f"ED at level 6000, would have been 15.0 % off (Θ3), {W['outside']}" in good
-    assert f"{W['within']} the issue's 5 mm" in good and f"{W['all']} movements" in good
+    assert f"{W['within']} this report's bound of 5 mm" in good and f"{W['all']} movements" in good
     assert "![movement I](m1.png)" in good and "![stepwise](s.png)" in good
     assert "0 hard-stop contacts" in good
     assert "FDC on model PD (Eq 5-2, positions only) at 100 Hz, poles at z = 0.6" in good
@@ -69,11 +69,12 @@ def test_report_statements_follow_the_numbers() -> None:
     assert "FDC on model VD (Eq 4-28) at 100 Hz" in markdown.build(vd, {})
     bad = markdown.build(doc(scale=1.2, fdc_tip=6.0, ij_tip=20.0), {})
     assert f"worst error against the rig's is 20.0 % (Θ1), {W['outside']}" in bad
-    assert f"{W['outside']} the issue's 5 mm" in bad and f"{W['not_all']} movements" in bad
+    assert f"{W['outside']} this report's bound of 5 mm" in bad and f"{W['not_all']} movements" in bad
 
 
 def test_status_line_only_on_a_terminal() -> None:
-    """Nothing is written to a pipe or with --quiet; a terminal gets carriage-return updates."""
+    """Nothing is written to a pipe or with --quiet; a terminal gets carriage-return updates, and
+    finish() clears the line (a blank redraw, no newline: nothing is left behind)."""
 
     class Tty(io.StringIO):
         def isatty(self) -> bool:
@@ -93,9 +94,11 @@ def test_status_line_only_on_a_terminal() -> None:
     dut.update("identification", 0.5, 13.0, 400, force=True)
     dut.finish()
     text = tty.getvalue()
-    assert text.startswith("\ridentification  25 %") and text.count("\r") == 2
+    assert text.startswith("\ridentification  25 %") and text.count("\r") == 4
     assert "t =   13.0 s" in text and "400 frames" in text and "Θ ≈ 436 215 208 822 1074" in text
-    assert text.endswith("\n")
+    assert "\n" not in text and text.endswith("\r") and text.split("\r")[-2].strip() == ""
+    dut.finish()  # once cleared, a second finish writes nothing
+    assert tty.getvalue() == text
 
 
 def test_output_folder_is_checked_before_the_run(tmp_path: Path, capsys: pytest.CaptureFixture[str]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import logging
 import sys
 from collections.abc import Sequence
 
@@ -59,11 +60,13 @@ def _command_in(argv: Sequence[str]) -> str | None:
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = build_parser(_command_in(argv) or "").parse_args(argv)
+    if not args.debug:  # python-can's interfaces log warnings of their own (a missing vendor
+        logging.getLogger("can").setLevel(logging.ERROR)  # library): the error line says it
     resolve_bus_args(args)  # --interface/--channel/--bitrate with python-can's configuration
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt as exc:
-        print(f"error: {exc or 'interrupted'}", file=sys.stderr)
+        print(f"error: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
     except (IcddrError, ValueError, OSError) as exc:
         if args.debug:

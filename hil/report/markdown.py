@@ -21,7 +21,9 @@ from master.models import THETA_TABLE_3_3
 #: The comparison words of the report; tests look them up here.
 WORDS = {"within": "within", "outside": "outside", "all": "all", "not_all": "not all",
          "edge": "at the edge of the grid", "inside": "inside the grid"}
-#: The issue's bounds: selected Θ within 10 % of the rig's; FDC tip error <= 5 mm and <= IJ / 5.
+#: The report's bounds: selected Θ within 10 % of the rig's (the thesis's simulations, Table 3.19,
+#: identify within 1.7 %; its experiment, section 5.2, has no truth to compare with); FDC tip error
+#: <= 5 mm (Table 5.6: 3.8 to 4.3 mm) and <= IJ / 5 (Table 5.6: IJ 10.7 to 28.6 times FDC).
 THETA_BOUND_PCT = 10.0
 FDC_TIP_BOUND_MM = 5.0
 RATIO_BOUND = 5.0
@@ -157,7 +159,8 @@ def _selection(d: dict[str, Any]) -> list[str]:
     tt = d.get("true_theta")
     out = ["## The Θ for control", "",
            f"Rule (`master/chapter5.py`): {s['rule']}. FDC inverts model VD or PD, VD's "
-           "positions-only form (errata 14), so the Θ is judged by the demands the controller's model "
+           "positions-only form (model PD: model VD with the four-point velocities of Eq 4-32, which is "
+           "Eq 4-33 of the thesis), so the Θ is judged by the demands the controller's model "
            "computes for a motion that was measured but not used for fitting. The thesis took ED's "
            "level-6000 row, by its simulation results (Table 3.19).", "",
            "| structure | VD demand error on the other run [counts RMS] | free-run angle error "
@@ -176,7 +179,8 @@ def _selection(d: dict[str, Any]) -> list[str]:
     if tt:
         ws, i = worst_pct(s["theta"], tt)
         text += (f" The selected Θ's worst error against the rig's is {ws:.1f} % (Θ{i + 1}), "
-                 f"{within(ws, THETA_BOUND_PCT)} the issue's {THETA_BOUND_PCT:g} %.")
+                 f"{within(ws, THETA_BOUND_PCT)} this report's bound of {THETA_BOUND_PCT:g} % (the "
+                 "thesis's simulations identify within 1.7 %, Table 3.19).")
         name, lv = th.THESIS_CHOICE
         ed = next((e for e in d["identification"]
                    if e["structure"] == name and e["level"] == lv), None)
@@ -265,9 +269,11 @@ def _movements(d: dict[str, Any], figs: dict[str, str]) -> list[str]:
         tq = [t[5] / t[4] for t in th.T5_6.values()]
         ok = WORDS["all"] if qlo >= RATIO_BOUND else WORDS["not_all"]
         out += [f"FDC's largest tip error is {tip:.2f} mm (movement {tname}), "
-                f"{within(tip, FDC_TIP_BOUND_MM)} the issue's {FDC_TIP_BOUND_MM:g} mm. The tuned IJ's "
+                f"{within(tip, FDC_TIP_BOUND_MM)} this report's bound of {FDC_TIP_BOUND_MM:g} mm "
+                f"(the thesis's FDC: {min(t[4] for t in th.T5_6.values()):.1f} to "
+                f"{max(t[4] for t in th.T5_6.values()):.1f} mm, Table 5.6). The tuned IJ's "
                 f"tip error is {qlo:.1f} (movement {qname}) to {qhi:.1f} times FDC's: {ok} movements "
-                f"reach the issue's factor {RATIO_BOUND:g}. In the thesis the factor is "
+                f"reach this report's factor {RATIO_BOUND:g}. In the thesis the factor is "
                 f"{min(tq):.1f} to {max(tq):.1f}.", ""]
     for k in ("I", "II", "III", "IV"):
         if f"movement_{k}" in figs:

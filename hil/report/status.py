@@ -47,8 +47,9 @@ class StatusLine:
         self._drawn = True
 
     def finish(self) -> None:
-        """End the line (before other output)."""
+        """Clear the line (before other output): nothing of it is left on the terminal."""
         if self.enabled and self._drawn:
-            self.stream.write("\n")
+            width = shutil.get_terminal_size((100, 20)).columns - 1
+            self.stream.write("\r" + " " * width + "\r")
             self.stream.flush()
             self._drawn = False

@@ -19,6 +19,12 @@ from hil.cli import main
 REPO = Path(__file__).resolve().parents[1]
 
 
+def _default_sigint() -> None:
+    """In the child before exec: SIGINT as at a terminal (a shell's background job, as CI may run
+    the tests in, inherits it ignored, and Python then installs no KeyboardInterrupt handler)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _tree(p: Path) -> dict[str, bytes]:
     return {str(f.relative_to(p)): f.read_bytes() for f in sorted(p.rglob("*")) if f.is_file()}
 
@@ -119,7 +125,8 @@ def test_failed_default_run_leaves_no_runs_folder(tmp_path: Path, monkeypatch: p
 def _start(args: list[str], cwd: Path) -> subprocess.Popen[bytes]:
     env = dict(os.environ, PYTHONPATH=str(REPO))
     return subprocess.Popen([sys.executable, "-m", "hil", *args], cwd=cwd, env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            preexec_fn=_default_sigint)
 
 
 def _wait_for(pred, timeout_s: float = 120.0) -> None:  # type: ignore[no-untyped-def]

@@ -60,17 +60,20 @@ def register(sub: Any) -> None:
                    "off: they are refused, to be kept or resumed)")
     p.add_argument("--confirm-large", action="store_true",
                    help=f"allow more than {MAX_RUNS_UNCONFIRMED} runs (default off)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar (default: one on stderr)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (default: one on stderr, on a terminal)")
     add_debug(p)
     p.set_defaults(func=run, parser=p)
 
 
 class _Bar:
-    """The progress bar: one line on stderr, redrawn in place, cleared when the campaign ends or
-    is interrupted (so that what follows starts on a clean line)."""
+    """The progress bar: one line on stderr (a terminal only), redrawn in place, cleared before each
+    row is printed and when the campaign ends or is interrupted (what follows starts on a clean
+    line)."""
 
     def __init__(self, stream: TextIO, enabled: bool) -> None:
-        self.stream, self.enabled, self.drawn = stream, enabled, False
+        isatty = getattr(stream, "isatty", None)
+        self.stream, self.enabled, self.drawn = stream, enabled and bool(isatty and isatty()), False
 
     def __call__(self, done: int, total: int) -> None:
         if not self.enabled:

@@ -411,6 +411,7 @@ def _child(spec: RunSpec, conn: Any) -> None:
     """A worker process: one run, its row sent back. Ctrl-C is the parent's to handle (it ends
     the workers), so a worker ignores it and prints no traceback."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked by the parent's fork
     conn.send(run_one(spec))
     conn.close()
 
@@ -427,7 +428,13 @@ def _run_processes(specs: Sequence[RunSpec], n: int, finished: Callable[[Row], N
                 spec = pending.pop(0)
                 recv, send = ctx.Pipe(duplex=False)
                 proc = ctx.Process(target=_child, args=(spec, send), daemon=True)
-                proc.start()
+                # Ctrl-C held off during the fork: raised in the fork's own hooks, it is
+                # swallowed there ("Exception ignored"); unblocked, it is raised here
+                signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+                try:
+                    proc.start()
+                finally:
+                    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
                 send.close()
                 running[recv] = (proc, spec)
             for conn in multiprocessing.connection.wait(list(running)):

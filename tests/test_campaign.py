@@ -98,7 +98,9 @@ def test_campaign_cli_writes_the_table(tmp_path) -> None:  # type: ignore[no-unt
     (row,) = doc["rows"]
     assert row["seed"] == 3 and row["overrides"] == {"movements": "I", "noise_bits": 0}
     assert row["tip_error_mm"]["I/ij"] > 0
-    assert main(["campaign", "--workers", "0"]) == 1
+    with pytest.raises(SystemExit) as exc:  # a usage error before any run
+        main(["campaign", "--workers", "0"])
+    assert exc.value.code == 2
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -45,6 +45,7 @@ from pathlib import Path
 from typing import Any
 
 from axis_fw.commutation import POLE_PAIRS
+from hil import scenario_schema
 from hil.buses import can_log
 from hil.canbus import ErrorState, Transmission
 from hil.canbus.records import BusEvent
@@ -127,11 +128,15 @@ def library() -> list[Scenario]:
 def load(path: str | Path) -> Scenario:
     p = Path(path)
     try:
-        doc = tomllib.loads(p.read_text())
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
     except OSError as exc:
         raise ScenarioError(f"--scenario: cannot read {str(p)!r}: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text (byte {exc.start}): a scenario is a TOML "
+                            "file") from None
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{p}: not TOML: {exc}") from None
+    scenario_schema.check(doc, str(p))  # types and ranges, one line naming the key
     return parse(doc, str(p))
 
 

@@ -154,7 +154,7 @@ def test_killed_run_leaves_out_absent_and_an_old_one_intact(tmp_path: Path, sig:
         before = _tree(out) if force else None
         proc = _start(["run", "--out", str(out), "--quiet"] + (["--force"] if force else []), case)
 
-        def staged() -> list[Path]:
+        def staged(case: Path = case) -> list[Path]:
             return [p for p in case.iterdir() if ".partial-" in p.name]
 
         def ready() -> bool:
@@ -190,7 +190,7 @@ def test_killed_movements_run_leaves_no_log_that_looks_whole(tmp_path: Path) -> 
         case.mkdir()
         proc = _start(["run", "--job", "movements", "--quiet", "--log", "x.log"], case)
 
-        def growing() -> bool:
+        def growing(case: Path = case) -> bool:
             parts = [p for p in case.iterdir() if ".partial-" in p.name]
             return bool(parts) and parts[0].stat().st_size > 0
         try:

@@ -24,6 +24,7 @@ from axis_fw.firmware import AxisFirmware
 from hil import quiet_run
 from hil.campaign import RunSpec, check_override, run_one
 from hil.cli.commands import help_of
+from hil.cli.validate import bounded_int, output_file
 from hil.physical import RigParams
 from hil.plant import Plant
 from hil.rig import PLANT_STEP_TICKS, Rig
@@ -35,23 +36,33 @@ from protocol.timing import SLICES_PER_CYCLE, TICK_S
 CYCLE_S = SLICES_PER_CYCLE * TICK_S
 
 
+def _bench_movements(text: str) -> str:
+    """``run``'s ``--movements`` list (commas), as the campaign's override spells it (``+``)."""
+    from hil.cli.run_cmd import _movements
+
+    return "+".join(_movements(text))
+
+
 def register(sub: Any) -> None:
     p = sub.add_parser("bench", help=help_of("bench"),
                        description="Measure the real-time factor of the default experiment in "
                        "lockstep at full and at reduced fidelity, and the cost of each part (axis "
                        "cycle, plant cycle, master step, bus-model frame): medians of several runs, "
                        "with the machine noted. See docs/performance.md.")
-    p.add_argument("--json", dest="json_path", default=None,
+    p.add_argument("--json", dest="json_path", type=output_file, default=None, metavar="FILE",
                    help="write the figures as JSON (default none)")
-    p.add_argument("--repeats", type=int, default=5,
-                   help="runs of the default experiment per fidelity (default 5; medians)")
-    p.add_argument("--micro-repeats", type=int, default=5,
-                   help="repeats of each per-part micro-benchmark (default 5; medians)")
-    p.add_argument("--seeds", type=int, default=8,
-                   help="seeds 0..N-1 of both fidelities for the tip errors' mean over seeds "
-                   "(default 8)")
-    p.add_argument("--movements", default="I+II+III+IV",
-                   help="the Table 5.5 movements of the experiment (default all: the default run)")
+    p.add_argument("--repeats", type=bounded_int(1, 1000), default=5,
+                   help="runs of the default experiment per fidelity, in [1, 1000] (default 5; "
+                   "medians)")
+    p.add_argument("--micro-repeats", type=bounded_int(1, 1000), default=5,
+                   help="repeats of each per-part micro-benchmark, in [1, 1000] (default 5; "
+                   "medians)")
+    p.add_argument("--seeds", type=bounded_int(1, 1000), default=8,
+                   help="seeds 0..N-1 of both fidelities for the tip errors' mean over seeds, in "
+                   "[1, 1000] (default 8)")
+    p.add_argument("--movements", type=_bench_movements, default="I+II+III+IV", metavar="LIST",
+                   help="the Table 5.5 movements of the experiment, from I,II,III,IV separated by "
+                   "commas, as `hil run --movements` (default all: the default run)")
     p.set_defaults(func=run)
 
 

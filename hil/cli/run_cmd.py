@@ -146,8 +146,7 @@ def _check(args: argparse.Namespace) -> None:
 #: options that --scenario does not use (the scenario file names its own job, robot and rate)
 NOT_WITH_SCENARIO = ("--rate", "--robot", "--out", "--force", "--job", "--movements", "--repeat",
                      "--fdc", "--feedback-window", "--realtime", "--external-rig", "--lockstep",
-                     "--time-scale", "--noise-bits", "--inductance", "--interface", "--channel",
-                     "--bitrate")
+                     "--time-scale", "--noise-bits", "--inductance")
 
 
 def _check_job(args: argparse.Namespace, job: str) -> None:
@@ -155,6 +154,9 @@ def _check_job(args: argparse.Namespace, job: str) -> None:
     if args.scenario is not None:
         refuse_given(args, args.parser, NOT_WITH_SCENARIO,
                      "not with --scenario (the scenario file names its own job, robot and rate)")
+        if args.interface != "virtual" or args.channel is not None or args.bus_options:
+            args.parser.error("argument --interface: not with --scenario (a scenario runs on the "
+                              "in-process bus model, hil/canbus)")
         return
     if job == "chapter5":
         refuse_given(args, args.parser, ("--movements", "--repeat"),
@@ -255,8 +257,9 @@ def run_movements(args: argparse.Namespace, params: RigParams) -> int:
 
     async def job(mst: Master, rig: Rig | None) -> tuple[list[MovementResult], float]:
         results = await Experiment(mst, exp_cfg).run_all(
-            progress=lambda k, n: status.update(f"movement {k + 1}/{n}", k / n, mst.clock.now(),
-                                                None))
+            progress=lambda k, n: status.update(
+                "commissioning" if k == 0 else f"movement {min(k, n - 1)}/{n - 1}", k / n,
+                mst.clock.now(), None, force=True))
         return results, mst.clock.now()
 
     try:

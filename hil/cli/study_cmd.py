@@ -64,7 +64,7 @@ def register(sub: Any) -> None:
                    "and below the samples minus 5; 1 = off")
     i.add_argument("--seed", type=bounded_int(0, 2**32 - 1), default=0,
                    help="seed of the noise generator")
-    i.add_argument("--json", dest="json_path", default=None, metavar="FILE",
+    i.add_argument("--json", dest="json_path", type=output_file, default=None, metavar="FILE",
                    help="also write the results as JSON to FILE")
     i.add_argument("--stepwise", action="store_true",
                    help="with --json: also write the RLS estimate after every sample "
@@ -87,7 +87,7 @@ def register(sub: Any) -> None:
                    "thesis uses 0.5 and 1.5)")
     t.add_argument("--pole", type=bounded_float(0, 1, hi_open=True), default=0.778,
                    help="closed-loop double pole, in [0, 1)")
-    t.add_argument("--json", dest="json_path", default=None, metavar="FILE",
+    t.add_argument("--json", dest="json_path", type=output_file, default=None, metavar="FILE",
                    help="also write the summary as JSON to FILE")
     t.set_defaults(func=run_track, parser=t)
 
@@ -123,6 +123,9 @@ def run_identify(args: argparse.Namespace) -> int:
         rate_hz=args.rate, samples=args.samples, noise=args.noise, posture=args.posture,
         seed=args.seed, differentiator=args.differentiator, horizon=args.horizon)
     _checked(args, cfg)
+    if args.stepwise and not args.json_path:
+        args.parser.error("argument --stepwise: only with --json (the estimates after every "
+                          "sample are written there)")
     res = identify(cfg)
     true = cfg.theta.as_array()
     print(f"{'':8}" + "".join(f"{'Θ' + str(i + 1):>12}" for i in range(5)))

@@ -250,3 +250,55 @@ def test_readme_serve_example_works_as_written() -> None:
                           timeout=300)
     assert done.returncode == 0, done.stderr[-2000:]
     assert done.stdout.strip() == "IC DDR axis controller" or done.stdout.strip(), done.stdout
+
+
+def test_movements_job_on_the_as_built_robot_says_its_model_is_wrong(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """The issue: FDC 27-47 mm on the as-built robot with the design Θ, without a word. Now one
+    note on stderr before the run (the session is stubbed: only the note is checked)."""
+    from hil.cli import run_cmd
+
+    def stop(*a: object, **k: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(run_cmd, "run_session", stop)
+    assert main(["run", "--job", "movements", "--quiet"]) == 130
+    err = capsys.readouterr().err
+    assert err.splitlines()[0] == run_cmd.AS_BUILT_NOTE and "--robot design" in err
+    assert main(["run", "--job", "movements", "--quiet", "--robot", "design"]) == 130
+    assert "note:" not in capsys.readouterr().err
+
+
+class _Tty(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_conformance_shows_progress_and_clears_it(monkeypatch: pytest.MonkeyPatch,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """`conformance` on a terminal: `check k/n: name` per check group, the line blank at the end;
+    `--quiet` draws nothing."""
+    err = _Tty()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["conformance", "--check", "nmt.boot_up.*"]) == 0
+    text = err.getvalue()
+    assert "check 1/1: nmt.boot_up" in text and text.split("\r")[-2].strip() == ""
+    quiet = _Tty()
+    monkeypatch.setattr(sys, "stderr", quiet)
+    assert main(["conformance", "--check", "nmt.boot_up.*", "--quiet"]) == 0
+    assert quiet.getvalue() == ""
+
+
+def test_study_reproduce_shows_its_steps(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """`study reproduce`: its steps on the status line, cleared at the end (compute stubbed)."""
+    from hil.studies import reproduce
+
+    steps: list[str] = []
+    monkeypatch.setattr(reproduce, "compute", lambda seeds: steps.append("compute") or "R")
+    monkeypatch.setattr(reproduce, "build_report", lambda r: "# report\n")
+    err = _Tty()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["study", "reproduce", "--out", str(tmp_path), "--no-figures"]) == 0
+    text = err.getvalue()
+    assert steps == ["compute"]
+    assert "study reproduce: computing the tables" in text and text.split("\r")[-2].strip() == ""

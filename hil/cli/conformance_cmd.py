@@ -17,6 +17,8 @@ from hil.cli.commands import help_of
 from hil.cli.common import add_bus_args, add_debug
 from hil.cli.validate import output_file
 from hil.conformance import Report, all_names, run_embedded, run_on_bus
+from hil.conformance.suite import progress_to
+from hil.report.status import StatusLine
 
 
 def register(sub: Any) -> None:
@@ -40,6 +42,8 @@ def register(sub: Any) -> None:
                    help="with --channel: lockstep with `python -m hil rig --lockstep` in another "
                    "process, through time grants on the bus (default off: real time)")
     p.add_argument("--list", action="store_true", help="list the check names and exit (default off)")
+    p.add_argument("--quiet", action="store_true",
+                   help="no status line (default: one on stderr, on a terminal)")
     add_debug(p)
     p.set_defaults(func=run)
 
@@ -70,11 +74,16 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--lockstep: faces a rig in another process, so it needs a bus shared "
                          "between processes: give --interface and --channel (e.g. socketcan vcan0)")
     wall0 = time.perf_counter()
-    if embedded:
-        report = run_embedded(node, args.patterns, test_port=not args.no_test_port)
-    else:
-        report = run_on_bus(args.interface, args.channel, node, args.patterns, lockstep=args.lockstep,
-                            bus_options=args.bus_options)
+    status = StatusLine(sys.stderr, enabled=not args.quiet)
+    try:
+        with progress_to(lambda k, n, name: status.show(f"check {k + 1}/{n}: {name}")):
+            if embedded:
+                report = run_embedded(node, args.patterns, test_port=not args.no_test_port)
+            else:
+                report = run_on_bus(args.interface, args.channel, node, args.patterns,
+                                    lockstep=args.lockstep, bus_options=args.bus_options)
+    finally:
+        status.finish()
     wall = time.perf_counter() - wall0
     print_table(report)
     where = "virtual (lockstep)" if embedded or args.lockstep else "wall-clock"

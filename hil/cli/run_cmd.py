@@ -236,6 +236,12 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     return 0
 
 
+#: said on stderr by ``--job movements`` on the as-built robot in this process
+AS_BUILT_NOTE = ("note: --job movements drives the as-built robot (Θ1..Θ3 about twice the design "
+                 "data's) with the design data's Θ, so FDC's tip errors are tens of mm; "
+                 "--robot design matches the model, the chapter5 job identifies it")
+
+
 def run_movements(args: argparse.Namespace, params: RigParams) -> int:
     """Commission, then the Table 5.5 movements with IJ and FDC on the design data's Θ."""
     rate = args.rate
@@ -247,6 +253,8 @@ def run_movements(args: argparse.Namespace, params: RigParams) -> int:
                         time_scale=args.time_scale, params=params,
                         feedback_window_s=args.feedback_window / 1000.0,
                         **session_bus_options(args))
+    if not args.external_rig and args.robot == "as-built":
+        print(AS_BUILT_NOTE, file=sys.stderr)
     names = args.movements or _NAMES
     movements = tuple(mv for mv in MOVEMENTS if mv.name in names) * (args.repeat or 1)
     exp_cfg = ExperimentConfig(fdc=args.fdc, movements=movements)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -168,7 +169,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
         Path(args.out).mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         args.parser.error(f"argument --out: cannot create {str(args.out)!r}: {exc.strerror}")
-    doc = reproduce(seeds=args.seeds, out_dir=args.out, json_path=args.json_path,
-                    figures=getattr(args, "figures", True))
+    from hil.report.status import StatusLine
+
+    status = StatusLine(sys.stderr)
+    try:
+        doc = reproduce(seeds=args.seeds, out_dir=args.out, json_path=args.json_path,
+                        figures=getattr(args, "figures", True),
+                        progress=lambda step: status.show(f"study reproduce: {step}", force=True))
+    finally:
+        status.finish()
     print(doc)
     return 0

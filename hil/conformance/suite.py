@@ -13,7 +13,8 @@ says the run was cut short.
 from __future__ import annotations
 
 import fnmatch
-from collections.abc import Awaitable, Callable, Sequence
+from collections.abc import Awaitable, Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 from hil.conformance.context import Ctx, EmulatedPort, Tolerance
@@ -69,6 +70,21 @@ def selected(only: Sequence[str] | None) -> list[CheckDef]:
     return [c for c in REGISTRY if any(fnmatch.fnmatchcase(n, p) for n in c.names for p in only)]
 
 
+#: called before each check group with (index, count, the group's first check name): the CLI's
+#: status line (``progress_to``)
+PROGRESS: list[Callable[[int, int, str], None]] = []
+
+
+@contextmanager
+def progress_to(fn: Callable[[int, int, str], None]) -> Iterator[None]:
+    """Report the suite's progress to ``fn`` while the block runs."""
+    PROGRESS.append(fn)
+    try:
+        yield
+    finally:
+        PROGRESS.remove(fn)
+
+
 async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tolerance | None = None,
                      only: Sequence[str] | None = None, rot_offset: int | None = None) -> Report:
     """Run the checks against the node behind ``link``; the node is left disabled and
@@ -81,7 +97,9 @@ async def run_checks(link: NodeLink, port: EmulatedPort | None = None, tol: Tole
     ctx.rot_offset = rot_offset
     t0 = link.now()
     lost = ""
-    for cd in checks:
+    for k, cd in enumerate(checks):
+        for hook in PROGRESS:
+            hook(k, len(checks), cd.names[0])
         if lost:
             ctx.results.extend(CheckResult(n, False, None, "-", f"not run: {lost}", "", cd.requires)
                                for n in cd.names)

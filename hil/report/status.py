@@ -46,6 +46,20 @@ class StatusLine:
         self.stream.flush()
         self._drawn = True
 
+    def show(self, text: str, force: bool = False) -> None:
+        """A free-text status (a command's step: ``check 12/40: sdo.segmented``), drawn as
+        :meth:`update` draws its line."""
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self._last < self.min_interval_s:
+            return
+        self._last = now
+        width = shutil.get_terminal_size((100, 20)).columns - 1
+        self.stream.write("\r" + text[:width].ljust(width))
+        self.stream.flush()
+        self._drawn = True
+
     def finish(self) -> None:
         """Clear the line (before other output): nothing of it is left on the terminal."""
         if self.enabled and self._drawn:

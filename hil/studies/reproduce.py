@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -125,15 +126,19 @@ def compute(seeds: int = 5) -> Results:
 
 
 def reproduce(seeds: int = 5, out_dir: str | Path | None = None, json_path: str | None = None,
-              figures: bool = True) -> str:
-    """Compute, build the report and write ``out_dir/reproduction.md`` (+ figures/)."""
+              figures: bool = True, progress: Callable[[str], None] | None = None) -> str:
+    """Compute, build the report and write ``out_dir/reproduction.md`` (+ figures/);
+    ``progress(step)`` is told each step as it starts."""
+    tell = progress if progress is not None else (lambda step: None)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)  # before the run: a bad folder fails at once
+    tell(f"computing the tables ({seeds} seeds)")
     results = compute(seeds)
     text = build_report(results)
     if out is not None:
         if figures:
+            tell("drawing the figures")
             from hil.studies.figures import write_all
 
             names = write_all(out / "figures")

@@ -437,8 +437,10 @@ def _run_processes(specs: Sequence[RunSpec], n: int, finished: Callable[[Row], N
                     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
                 send.close()
                 running[recv] = (proc, spec)
-            for conn in multiprocessing.connection.wait(list(running)):
-                proc, spec = running.pop(conn)  # type: ignore[call-overload]
+            for ready in multiprocessing.connection.wait(list(running)):
+                conn: Any = ready  # one of our pipes' ends
+                proc, spec = running.pop(conn)
+                row: Row
                 try:
                     row = conn.recv()
                 except EOFError:  # the process ended without sending its row

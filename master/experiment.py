@@ -253,7 +253,7 @@ class Experiment:
         await self.configure()
         await self.commission()
         await self.move_home()
-        results = []
+        results: list[MovementResult] = []
         for mv in self.cfg.movements:
             tell(1 + len(results), n)
             results.append(await self.run_ij(mv))

@@ -144,11 +144,14 @@ def _sent_by_master(can_id: int) -> bool:
     return (can_id & 0x780) in (0x200, 0x300, 0x400, 0x500, 0x600)
 
 
-@pytest.fixture(scope="module")
-def movement_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+@pytest.fixture(scope="module", params=["embedded", "python-can virtual"])
+def movement_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+                 ) -> tuple[Path, str]:
     """One `run --job movements --movements I --repeat 2 --robot design --log x.log` with the
-    status line on a (fake) terminal; the log and what stderr showed."""
+    status line on a (fake) terminal, on the embedded bus model and on python-can's virtual bus
+    (`--channel`: the rig logs what it sends and what it receives); the log and stderr."""
     d = tmp_path_factory.mktemp("mv")
+    bus = [] if request.param == "embedded" else ["--interface", "virtual", "--channel", "t18"]
 
     class Tty(io.StringIO):
         def isatty(self) -> bool:
@@ -158,7 +161,7 @@ def movement_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     old, sys.stderr = sys.stderr, err
     try:
         assert main(["run", "--job", "movements", "--movements", "I", "--repeat", "2", "--robot",
-                     "design", "--log", str(d / "x.log")]) == 0
+                     "design", "--log", str(d / "x.log"), *bus]) == 0
     finally:
         sys.stderr = old
     return d / "x.log", err.getvalue()
@@ -302,3 +305,16 @@ def test_study_reproduce_shows_its_steps(monkeypatch: pytest.MonkeyPatch, tmp_pa
     text = err.getvalue()
     assert steps == ["compute"]
     assert "study reproduce: computing the tables" in text and text.split("\r")[-2].strip() == ""
+
+
+@pytest.mark.parametrize(("key", "good", "bad"), [
+    ("probability", 1.0, 7.5), ("after_s", 60.0, 1e9), ("seed", 4294967295, 1.7),
+    ("until_s", 0.0, -3.0), ("fraction", 0.0, 1.5)])
+def test_schema_range_ends(key: str, good: object, bad: object) -> None:
+    """Each range's end is accepted, a value past it refused, naming the key (the schema alone,
+    nothing runs)."""
+    from hil import scenario_schema
+
+    scenario_schema.value("F", key, good)
+    with pytest.raises(scenario_schema.SchemaError, match=f"F: {key} must be"):
+        scenario_schema.value("F", key, bad)

@@ -126,3 +126,24 @@ def test_can_log_copy_reads_back(tmp_path: Path) -> None:
     back = list(can.LogReader(str(tmp_path / "a.asc")))
     assert [m.arbitration_id for m in back] == [0x180 + i % 3 for i in range(20)]
     assert [bytes(m.data) for m in back] == [bytes([i]) for i in range(20)]
+
+
+def test_frame_count_is_the_logs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """results.json's and report.md's frame count is the number of frames in can.log (a count
+    taken by the rig before the shutdown's frames said 48834 where the log held 48837)."""
+    import json
+
+    from hil.report import figures
+
+    with can.Logger(str(tmp_path / output.LOG_NAME)) as w:
+        for i in range(23):
+            w.on_message_received(can.Message(timestamp=i * 0.01, arbitration_id=0x080, data=b""))
+    monkeypatch.setattr(output.results, "build", lambda outcome, meta: {**doc(), "frames": 20})
+    monkeypatch.setattr(figures, "write_all", lambda *a: {})
+    from types import SimpleNamespace
+
+    outcome = SimpleNamespace(result=None, true_theta=None)
+    written = output.write(tmp_path, outcome, {})  # type: ignore[arg-type]
+    assert written["frames"] == 23 == len((tmp_path / output.LOG_NAME).read_text().splitlines())
+    assert json.loads((tmp_path / "results.json").read_text())["frames"] == 23
+    assert "23 frames" in (tmp_path / "report.md").read_text()

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from hil.cli import main
 
 FIELDS = ("realtime_factor_full", "realtime_factor_reduced", "axis_cycle_us", "plant_cycle_us",
@@ -31,7 +33,14 @@ def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-
     assert doc["tip_error_seed_mean_mm"] == doc["tip_error_mm"]
 
 
-def test_bench_rejects_bad_arguments() -> None:
-    assert main(["bench", "--repeats", "0"]) == 1
-    assert main(["bench", "--movements", "V"]) == 1
-    assert main(["bench", "--seeds", "0"]) == 1
+@pytest.mark.parametrize(("argv", "option"), [
+    (["--repeats", "0"], "--repeats"), (["--movements", "V"], "--movements"),
+    (["--movements", "I+II"], "--movements"), (["--seeds", "0"], "--seeds")])
+def test_bench_rejects_bad_arguments(argv: list[str], option: str,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """A usage error naming the option (exit 2) before any run; --movements as `hil run` takes
+    it (commas)."""
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", *argv])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.startswith(f"error: argument {option}")

@@ -58,8 +58,8 @@ def test_every_interface_with_a_channel_runs_or_says_why_not(
         assert _code(["run", "--job", "movements", "--interface", name, "--channel", "0"]) == 2
         assert "multicast group" in capsys.readouterr().err
         return
-    code = _code(["run", "--job", "movements", "--movements", "I", "--interface", name,
-                  "--channel", "0"])
+    code = _code(["run", "--job", "movements", "--movements", "I", "--robot", "design",
+                  "--interface", name, "--channel", "0"])
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert code in (1, 2) and len(lines) == 1, err

@@ -60,7 +60,7 @@ def register(sub: Any) -> None:
     p.add_argument("--seeds", type=bounded_int(1, 1000), default=8,
                    help="seeds 0..N-1 of both fidelities for the tip errors' mean over seeds, in "
                    "[1, 1000] (default 8)")
-    p.add_argument("--movements", type=_bench_movements, default="I+II+III+IV", metavar="LIST",
+    p.add_argument("--movements", type=_bench_movements, default="I,II,III,IV", metavar="LIST",
                    help="the Table 5.5 movements of the experiment, from I,II,III,IV separated by "
                    "commas, as `hil run --movements` (default all: the default run)")
     p.set_defaults(func=run)

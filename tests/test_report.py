@@ -62,6 +62,10 @@ def test_report_statements_follow_the_numbers() -> None:
     assert f"ED at level 6000, would have been 15.0 % off (Θ3), {W['outside']}" in good
     assert f"{W['within']} this report's bound of 5 mm" in good and f"{W['all']} movements" in good
     assert "![movement I](m1.png)" in good and "![stepwise](s.png)" in good
+    # cited from what a reader of the repository can look up: the thesis's tables (Table 5.6's
+    # FDC column by hand: 3.86, 4.25, 4.07, 3.78 mm), no issue or errata numbers
+    assert "(the thesis's FDC: 3.78 to 4.25 mm, Table 5.6)" in good and "Table 3.19" in good
+    assert "issue" not in good and "errata" not in good
     assert "0 hard-stop contacts" in good
     assert "FDC on model PD (Eq 5-2, positions only) at 100 Hz, poles at z = 0.6" in good
     vd = doc()

@@ -23,7 +23,7 @@ WORDS = {"within": "within", "outside": "outside", "all": "all", "not_all": "not
          "edge": "at the edge of the grid", "inside": "inside the grid"}
 #: The report's bounds: selected Θ within 10 % of the rig's (the thesis's simulations, Table 3.19,
 #: identify within 1.7 %; its experiment, section 5.2, has no truth to compare with); FDC tip error
-#: <= 5 mm (Table 5.6: 3.8 to 4.3 mm) and <= IJ / 5 (Table 5.6: IJ 10.7 to 28.6 times FDC).
+#: <= 5 mm (Table 5.6: 3.78 to 4.25 mm) and <= IJ / 5 (Table 5.6: IJ 10.9 to 32.4 times FDC).
 THETA_BOUND_PCT = 10.0
 FDC_TIP_BOUND_MM = 5.0
 RATIO_BOUND = 5.0
@@ -270,8 +270,8 @@ def _movements(d: dict[str, Any], figs: dict[str, str]) -> list[str]:
         ok = WORDS["all"] if qlo >= RATIO_BOUND else WORDS["not_all"]
         out += [f"FDC's largest tip error is {tip:.2f} mm (movement {tname}), "
                 f"{within(tip, FDC_TIP_BOUND_MM)} this report's bound of {FDC_TIP_BOUND_MM:g} mm "
-                f"(the thesis's FDC: {min(t[4] for t in th.T5_6.values()):.1f} to "
-                f"{max(t[4] for t in th.T5_6.values()):.1f} mm, Table 5.6). The tuned IJ's "
+                f"(the thesis's FDC: {min(t[4] for t in th.T5_6.values()):.2f} to "
+                f"{max(t[4] for t in th.T5_6.values()):.2f} mm, Table 5.6). The tuned IJ's "
                 f"tip error is {qlo:.1f} (movement {qname}) to {qhi:.1f} times FDC's: {ok} movements "
                 f"reach this report's factor {RATIO_BOUND:g}. In the thesis the factor is "
                 f"{min(tq):.1f} to {max(tq):.1f}.", ""]

@@ -108,14 +108,35 @@ class Served:
             self.error = exc
 
 
+#: how far :func:`warm_up` runs its throw-away rig [s of virtual time]: past boot-up, through the
+#: batched cycles and the compiled quiet slices, so that every numba kernel is loaded
+WARM_UP_S = 0.05
+_warmed: set[tuple[Any, ...]] = set()
+
+
+def warm_up(params: RigParams | None = None, node_ids: Sequence[int] = (1, 2)) -> None:
+    """Load the numba kernels (the plant's, the quiet slices') by running a throw-away rig on a
+    private in-process channel, once per process and robot. Without it the served rig's first
+    step compiles them while its clock stands at 0 for a second or more of wall time (tools facing
+    it time out), then catches up in a burst."""
+    key = (repr(params), tuple(node_ids))
+    if key in _warmed:
+        return
+    with node_buses("virtual", None, len(node_ids)) as buses:
+        Rig(buses, params, seed=0, node_ids=node_ids).run_for(WARM_UP_S)
+    _warmed.add(key)
+
+
 @contextmanager
 def serve(interface: str = "virtual", channel: str | None = None, seed: int = 0, realtime: bool = True,
           params: RigParams | None = None, node_ids: Sequence[int] = (1, 2), chunk_s: float = 0.0005,
           max_lag_s: float = 0.05, profile: str = "icddr", boot_ms: int | None = None,
           transition_ms: int | None = None) -> Iterator[Served]:
     """Serve the emulated axes on ``interface``/``channel`` until the block ends; ``profile`` is
-    "icddr" (the default) or "generic" (with its boot-up time and 402 transition latency [ms])."""
+    "icddr" (the default) or "generic" (with its boot-up time and 402 transition latency [ms]).
+    They answer as soon as this returns (the compiled kernels are loaded first: :func:`warm_up`)."""
     axis_factory(profile, boot_ms, transition_ms)  # a bad value: ValueError before any bus opens
+    warm_up(params, node_ids)
     with node_buses(interface, channel, len(node_ids)) as buses:
         rig = Rig(buses, params, seed=seed, node_ids=node_ids, profile=profile, boot_ms=boot_ms,
                   transition_ms=transition_ms)

@@ -59,10 +59,11 @@ class SessionConfig:
     #: the bus description the master starts the drives from (None: the profile's shipped one,
     #: ``protocol/buses/<profile>.toml``; profile "none": no description, SPEC.md's axes)
     drives: descriptions.Bus | None = None
-
     #: a second CAN log listener, embedded rig only (the live view's tap, ``hil.view``): it sees
     #: every frame the log does and changes nothing
     tap: Callable[[can.Message], None] | None = None
+    #: further ``can.Bus`` settings (``bitrate``, python-can's configuration: ``hil.bus_config``)
+    bus_options: tuple[tuple[str, Any], ...] = ()
 
     def bus(self) -> descriptions.Bus | None:
         if self.drives is not None or self.profile == "none":
@@ -99,7 +100,8 @@ def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitabl
         return _run_external(cfg, job, started)
     if cfg.interface == "virtual" and cfg.channel is None and not cfg.realtime:
         return _run_embedded(cfg, job, started)
-    with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3) as buses:
+    opts = dict(cfg.bus_options)
+    with can_log(cfg.log_path) as log, node_buses(cfg.interface, cfg.channel, 3, **opts) as buses:
         rig = Rig(buses[:2], cfg.params, seed=cfg.seed, log=log_listeners(log, cfg.tap),
                   **_rig_kw(cfg))
         clock = RealTimeClock(rig) if cfg.realtime else LockstepClock(rig)
@@ -137,7 +139,7 @@ def _run_external(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaita
     if cfg.log_path is not None:
         raise ValueError("--log: only available with the embedded rig (give `hil rig` the --log, "
                          "or use candump on the bus)")
-    with node_buses(cfg.interface, cfg.channel, 1) as buses:
+    with node_buses(cfg.interface, cfg.channel, 1, **dict(cfg.bus_options)) as buses:
         clock: Clock
         if cfg.lockstep:
             granting = GrantingClock(buses[0])

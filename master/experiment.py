@@ -4,6 +4,7 @@ axis-local IJ controller and with full dynamic compensation in the master (Table
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,6 +35,8 @@ class MovementResult:
     t_s: list[float] = field(default_factory=list)
     joint_error_deg: list[tuple[float, float]] = field(default_factory=list)
     tip_error_mm: list[float] = field(default_factory=list)
+    #: the demanded joint angles (Eq 5-3 cycloids from where the arm started) at ``t_s`` [deg]
+    reference_deg: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict[str, object]:
         return {"name": self.name, "scheme": self.scheme,
@@ -249,17 +252,27 @@ class Experiment:
             mv.name, scheme, float(np.max(tip)),
             (float(jerr[imax[0], 0]), float(jerr[imax[1], 1])),
             t.tolist(), [(float(r[0]), float(r[1])) for r in jerr], tip.tolist(),
+            [(float(r[0]), float(r[1])) for r in np.degrees(Ad)],
         )
 
-    async def run_all(self) -> list[MovementResult]:
-        """Configure, commission, home, then every movement with IJ and then with FDC."""
+    async def run_all(self, progress: Callable[[int, int], None] | None = None
+                      ) -> list[MovementResult]:
+        """Configure, commission, home, then every movement with IJ and then with FDC.
+        ``progress(k, n)`` is called before step k of n (commissioning is step 0, then each
+        movement under each scheme)."""
+        n = 1 + 2 * len(self.cfg.movements)
+        tell = progress if progress is not None else (lambda k, n: None)
+        tell(0, n)
         self.master.sync_phase_s = self.cfg.sync_phase_s
         await self.configure()
         await self.commission()
         await self.move_home()
-        results = []
+        results: list[MovementResult] = []
         for mv in self.cfg.movements:
+            tell(1 + len(results), n)
             results.append(await self.run_ij(mv))
         for mv in self.cfg.movements:
+            tell(1 + len(results), n)
             results.append(await self.run_fdc(mv))
+        tell(n, n)
         return results

@@ -29,8 +29,15 @@ def test_bench_writes_the_figures(tmp_path) -> None:  # type: ignore[no-untyped-
     assert not any("reduced" in k for k in doc), "the reduced-fidelity mode is gone"
 
 
-def test_bench_rejects_bad_arguments() -> None:
-    assert main(["bench", "--repeats", "0"]) == 1
-    assert main(["bench", "--movements", "V"]) == 1
-    assert main(["bench", "--micro-repeats", "0"]) == 1
-    assert main(["bench", "--main-repeats", "-1"]) == 1
+@pytest.mark.parametrize(("argv", "option"), [
+    (["--repeats", "0"], "--repeats"), (["--movements", "V"], "--movements"),
+    (["--movements", "I+II"], "--movements"), (["--micro-repeats", "0"], "--micro-repeats"),
+    (["--main-repeats", "-1"], "--main-repeats")])
+def test_bench_rejects_bad_arguments(argv: list[str], option: str,
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    """A usage error naming the option (exit 2) before any run; --movements as `hil run` takes
+    it (commas)."""
+    with pytest.raises(SystemExit) as exc:
+        main(["bench", *argv])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err.startswith(f"error: argument {option}")

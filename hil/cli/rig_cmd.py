@@ -127,7 +127,8 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) -> int:
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
-    with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2) as buses:
+    opts = args.bus_options
+    with can_log(args.log_path) as log, node_buses(args.interface, args.channel, 2, **opts) as buses:
         forward = log_listeners(log, tap)
         if args.lockstep:
             rig = Rig(buses, params, seed=args.seed, log=forward, profile=args.profile,

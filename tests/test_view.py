@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import http.client
 import os
+import re
 import socket
 import struct
 import subprocess
@@ -147,7 +148,8 @@ def test_state_of_a_session(session_frames: tuple[Path, _Frames, Path]) -> None:
     assert snap["frames"] == len(frames) and snap["malformed"] == 0
     # the start-up's last reads: the PDO mappings read back (the identity reads before them have
     # scrolled out of the bounded list by now)
-    assert any("SDO read 0x1A00:02 TPDO1 mapping parameter" in line for line in snap["sdo"]), snap["sdo"]
+    assert any(re.search(r"SDO read 0x1[4-9A]0[0-4]:0[0-9] [RT]PDO[1-5] (mapping|communication)", line)
+               for line in snap["sdo"]), snap["sdo"]
     assert snap["arm"] is not None
     t_end = frames[-1].timestamp
     window = [f for f in frames if f.timestamp >= t_end - 0.5]

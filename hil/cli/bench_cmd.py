@@ -105,9 +105,13 @@ def main_job() -> dict[str, float]:
 
     from hil.chapter5_session import run_chapter5_session
     from hil.cli import build_parser
-    from hil.cli.run_cmd import chapter5_config, robot_params
+    from hil.cli.common import resolve_bus_args
+    from hil.cli.run_cmd import chapter5_config, finish_defaults, robot_params
 
-    args = build_parser("run").parse_args(["run", "--quiet"])
+    # `hil run`'s defaults, on the in-process bus whatever python-can's configuration says
+    args = build_parser("run").parse_args(["run", "--quiet", "--interface", "virtual"])
+    resolve_bus_args(args)
+    finish_defaults(args)
     with tempfile.TemporaryDirectory(prefix="icddr-bench-") as d:
         cfg, ch5 = chapter5_config(args, robot_params(args), os.path.join(d, "can.log"))
         out = run_chapter5_session(cfg, ch5)

@@ -140,6 +140,14 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run, parser=p, seed=None)
 
 
+def finish_defaults(args: argparse.Namespace) -> None:
+    """What ``run`` fills in after parsing, outside a scenario: the seed (0; a scenario file names
+    its own), the cross-option checks and the drive description's defaults (``_check``)."""
+    if args.seed is None:
+        args.seed = 0
+    _check(args)
+
+
 def _check(args: argparse.Namespace) -> None:
     """Cross-option checks, as usage errors (exit code 2)."""
     err = args.parser.error
@@ -205,9 +213,7 @@ def run(args: argparse.Namespace) -> int:
             args.parser.error("argument --view: not with --scenario")
         from hil.cli.scenarios_cmd import run_one
         return run_one(args.scenario, args.log_path, args.json_path, seed=args.seed)
-    if args.seed is None:
-        args.seed = 0
-    _check(args)
+    finish_defaults(args)
     params = robot_params(args)
     run_job = run_chapter5 if job == "chapter5" else run_movements
     if not args.view:

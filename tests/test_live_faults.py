@@ -267,6 +267,22 @@ def test_lockstep_injection_is_at_a_tick_boundary_and_replays() -> None:
     assert (0x81, bytes.fromhex("1060810100000000")) in [(i, d) for _, i, d in runs[0]]
 
 
+def test_an_injection_acts_at_the_tick_it_is_applied_at() -> None:
+    """A window that starts now acts at this tick boundary: right after `apply` returns, before
+    the rig advances at all, axis 1 reads through the offset resolver (not one service later)."""
+    with node_buses("virtual", fresh_virtual_channel(), 2) as buses:
+        rig = Rig(buses, seed=0)
+        live = LiveFaults(rig)
+        advance_with(rig, live, int(0.1 * TICK_HZ))
+        healthy = rig.firmwares[0].board.rdc
+        tick = rig.now
+        live.apply({"cmd": "inject", "fault": {"kind": "resolver_offset", "nodes": [1],
+                                                "offset_counts": 300}})
+        assert rig.now == tick
+        assert rig.firmwares[0].board.rdc is not healthy
+        assert rig.firmwares[1].board.rdc is rig._readers[1]
+
+
 def test_rig_cli_logs_injections_in_its_output_and_json(tmp_path: Path,
                                                         capsys: pytest.CaptureFixture[str]) -> None:
     """`hil rig --control 0 --json FILE`: the control line names the port; an injection is

@@ -46,3 +46,12 @@ def test_cli_says_which_checks_the_eds_picked(capsys: pytest.CaptureFixture[str]
                  "--check", "timing.counter_echo_own_count"]) == 0
     out = capsys.readouterr().out
     assert "checks picked from generic_axis.eds: 3 apply, 1 skipped (the EDS has no 0x2010)" in out
+
+
+@pytest.mark.slow
+def test_generic_passes_the_whole_suite() -> None:
+    """Every check the generic EDS offers passes, and each one that needs an IC DDR extension
+    (mode -1's 0x2020/0x2021, 0x200A, the counters) is skipped rather than failed."""
+    whole = run_embedded(profile="generic")
+    assert whole.passed, [(c.name, c.measured, c.detail) for c in whole.failed]
+    assert any(c.name.startswith("stop.") and c.skipped for c in whole.checks)

@@ -33,7 +33,7 @@ COUNTS_PER_DEG = 65536 / 360
 STILL_COUNTS = 8
 
 
-@check("rpdo.switched_on_not_driven")
+@check("rpdo.switched_on_not_driven", needs=(Ix.VOLTAGE_DEMAND, Ix.DEMAND_COUNTER))
 async def switched_on_not_driven(ctx: Ctx) -> None:
     """In SWITCHED ON (drive function off) a DEMAND is not applied: STATUS shows 0 counts."""
     link = ctx.link
@@ -50,7 +50,8 @@ async def switched_on_not_driven(ctx: Ctx) -> None:
                "STATUS demand applied after DEMAND(5000) for the last SYNC in SWITCHED ON", "counts")
 
 
-@check("rpdo.next_counter_refused", "rpdo.next_counter_counted")
+@check("rpdo.next_counter_refused", "rpdo.next_counter_counted",
+       needs=(Ix.VOLTAGE_DEMAND, Ix.DEMAND_COUNTER, Ix.STALE_DEMANDS))
 async def next_counter(ctx: Ctx) -> None:
     """A DEMAND carrying the counter of the SYNC still to come (last + 1) is refused and counted."""
     link = ctx.link
@@ -68,7 +69,7 @@ async def next_counter(ctx: Ctx) -> None:
     ctx.record("rpdo.next_counter_counted", delta == 1, delta, "== 1", "0x2009 increase")
 
 
-@check("fault.heartbeat_lost.hold_default")
+@check("fault.heartbeat_lost.hold_default", needs=(Ix.STOP_HOLD_MS,))
 async def heartbeat_hold_default(ctx: Ctx) -> None:
     """Heartbeat loss holds for 0x200A at its default, 500 ms (beyond 8 bits, and not the 100 ms
     the other checks write): EMCY 0x8130 to FAULT within [500, 500 + 2 polls + 1 heartbeat]."""
@@ -108,6 +109,10 @@ MOVING_STOPS: tuple[tuple[str, int, int, int, str], ...] = (
     ("stop.disable_voltage_option_1", CW_DISABLE_VOLTAGE, Ix.SHUTDOWN_OPTION, 1,
      "SWITCH ON DISABLED"),
 )
+
+
+#: the stop checks spin the axis by DEMANDs in mode -1 (the IC DDR's cyclic voltage mode)
+_SPIN_NEEDS = (Ix.VOLTAGE_DEMAND, Ix.DEMAND_COUNTER)
 
 
 async def _spin(ctx: Ctx) -> float:
@@ -155,14 +160,14 @@ def _stop_check(name: str, cw: int, option: int, value: int, end_state: str) -> 
                    f"{STOP_SLACK_S:g} s); then {abs(p1 - p0)} counts in 10 ms", "ms")
         await ctx.reset()
     run.__name__ = f"stop_{name}"
-    check(name)(run)
+    check(name, needs=_SPIN_NEEDS)(run)
 
 
 for _args in MOVING_STOPS:
     _stop_check(*_args)
 
 
-@check("stop.quick_stop_option_6.moving")
+@check("stop.quick_stop_option_6.moving", needs=_SPIN_NEEDS)
 async def quick_stop_stays(ctx: Ctx) -> None:
     """0x605A = 6 (the default), moving: QUICK STOP ACTIVE throughout, bit 10 (standstill) set
     within v / 0x6085 + slack, and the axis still then."""

@@ -30,7 +30,7 @@ EXTENSIONS: dict[str, str] = {
 }
 #: CiA 402 modes the master can drive, by name and number.
 FDC_MODES: dict[int, str] = {10: "cyclic synchronous torque", -1: "cyclic voltage (mode -1)"}
-IJ_MODES: dict[int, str] = {1: "profile position"}
+IJ_MODES: dict[int, str] = {1: "profile position", 8: "cyclic synchronous position"}
 REFERENCES: tuple[str, ...] = ("absolute", "homing")
 #: Defaults fitting real drives [s].
 DEFAULT_BOOTUP_S = 5.0

@@ -84,6 +84,9 @@ class Experiment:
             raise ValueError("the experiment needs exactly two axes (shoulder, elbow)")
         self.nodes: tuple[int, int] = (nodes[0], nodes[1])
         self._modes: dict[int, Mode] = {}
+        #: per node in cyclic synchronous position: the set-points still to send, one per SYNC
+        #: [counts], the last of them held
+        self._set_points: dict[int, list[int]] = {}
 
     # -------------------------------------------------------------- set-up
     async def configure(self) -> None:
@@ -113,6 +116,7 @@ class Experiment:
             if drive is not None and drive.reference == "homing":
                 await mst.home(nid)
             self._modes.pop(nid, None)
+            self._set_points.pop(nid, None)
         if own:
             return {}
         for nid in self.nodes:
@@ -134,6 +138,7 @@ class Experiment:
     async def mode(self, nid: int, mode: Mode) -> None:
         """Select a mode of operation (0x6060), unless it is already in force."""
         if self._modes.get(nid) is not mode:
+            self._set_points.pop(nid, None)  # a new mode: no set-point streams on into it
             await self.master.set_mode(nid, mode)
             self._modes[nid] = mode
 
@@ -143,21 +148,48 @@ class Experiment:
         await self._cycles(duration_s + 0.5)
 
     async def _ij_move(self, target_rad: tuple[float, float], duration_s: float) -> int:
+        """Start the IJ move of both joints to ``target_rad`` in ``duration_s``: the MOVE or
+        profile position (the axis plans the cycloid), or, in cyclic synchronous position, the
+        cycloid's set-points (Eq 5-3) for the master to stream from the next SYNC on."""
         mst = self.master
         for nid in self.nodes:
             await self.mode(nid, Mode.PROFILE_POSITION)
         await mst.sleep(0.002)
         start = mst.next_counter
         for nid, a in zip(self.nodes, target_rad):
+            if mst.streams_position(nid):
+                self._set_points[nid] = self._cycloid_counts(nid, a, duration_s)
+                continue
             await mst.move(nid, int(round(a * COUNTS_PER_RAD)), int(round(duration_s * 1000)),
                            start_counter=start)
         await mst.sleep(0.002)
         return start
 
+    def _cycloid_counts(self, nid: int, target_rad: float, duration_s: float) -> list[int]:
+        """The cycloid (Eq 5-3) from where the axis is to ``target_rad`` in ``duration_s``,
+        sampled one period after each SYNC from the next on (a set-point sent after SYNC k acts
+        from SYNC k + 1) [counts]."""
+        dt = self.master.period_s
+        held = self._set_points.get(nid)  # the set-point in force, else where the axis is
+        here = (held[-1] if held else self.master.axes[nid].position or 0) / COUNTS_PER_RAD
+        n = int(math.ceil(duration_s / dt - 1e-9))
+        pos = cycloid(np.arange(1, n + 1) * dt, here, target_rad - here, duration_s)[0]
+        return [int(round(float(p) * COUNTS_PER_RAD)) for p in pos]
+
+    def _stream(self) -> None:
+        """After a SYNC: each axis in cyclic synchronous position gets its next set-point, once
+        per SYNC; at the end of its cycloid it holds the last one."""
+        for nid, points in self._set_points.items():
+            if points:
+                self.master.set_point(nid, points[0])
+                if len(points) > 1:
+                    del points[0]
+
     async def _cycles(self, seconds: float) -> None:
         mst = self.master
         for _ in range(int(round(seconds / mst.period_s))):
             await mst.sync()
+            self._stream()
             await mst.end_of_period()
 
     def _positions_rad(self) -> np.ndarray:
@@ -165,7 +197,8 @@ class Experiment:
 
     # -------------------------------------------------------------- movements
     async def run_ij(self, mv: Movement) -> MovementResult:
-        """The axes follow the cycloid themselves (Eq 5-3, Eq 5-4 at 1.5 kHz); the master watches."""
+        """The axes follow the cycloid themselves (Eq 5-3, Eq 5-4 at 1.5 kHz); the master watches
+        (or, in cyclic synchronous position, streams the cycloid's set-points to their loops)."""
         mst = self.master
         target = tuple(math.radians(d) for d in mv.target_deg)
         await self._ij_move((target[0], target[1]), mv.duration_s)
@@ -175,6 +208,7 @@ class Experiment:
             await mst.sync()
             times.append(k * mst.period_s)
             actual.append(self._positions_rad())
+            self._stream()
             await mst.end_of_period()
         res = self._result(mv, "ij", np.array(times), np.array(actual))
         await self.move_home()

@@ -643,6 +643,24 @@ class Master:
         await self._handshake(ax, CW_ENABLE_OPERATION | CW_NEW_SETPOINT | 0x20,
                               Status.MODE_BIT12, "set-point acknowledge")
 
+    def streams_position(self, node: int) -> bool:
+        """True where the IJ runs in cyclic synchronous position (the description's ``ij_mode =
+        8``): the master sends the position set-point once per SYNC (:meth:`set_point`) instead
+        of a move (:meth:`move`)."""
+        ax = self.axes[node]
+        return ax.link is not None and self.mode_for(node, Mode.PROFILE_POSITION) == \
+            Mode.CYCLIC_SYNC_POSITION
+
+    def set_point(self, node: int, target: int) -> None:
+        """A cyclic synchronous position set-point ``target`` [counts, 65536 per revolution]:
+        0x607A in the drive's counts, sent in the RPDO the master set up and read back."""
+        ax = self.axes[node]
+        assert ax.link is not None and ax.drive is not None
+        scale = ax.drive.counts_per_rev / 65536
+        if not ax.link.set(startup.TARGET_POSITION, int(round(target * scale))):
+            raise ProtocolError(f"axis {node}: its RPDO does not map 0x607A (target position)")
+        self._send_rpdo(ax)
+
     async def _handshake(self, ax: RemoteAxis, cw: int, bit: int, what: str) -> None:
         """Controlword ``cw`` until the statusword (over SDO) shows ``bit``, then bit 4 back to 0."""
         assert ax.drive is not None

@@ -6,8 +6,8 @@ master), NMT with boot-up and heartbeat (LocalNode's NmtSlave, its periodic task
 virtual clock), SDO (LocalNode's SdoServer), PDOs with the mapping CiA 402 drives commonly ship
 (RPDO1 = controlword, RPDO2 = controlword + modes of operation, TPDO1 = statusword, TPDO2 =
 statusword + modes of operation display), dynamic mapping writable in PRE-OPERATIONAL, the CiA 402
-state machine with a transition latency, and the modes cyclic synchronous torque (10), profile
-position (1) and homing (6) on a one-inertia motor.
+state machine with a transition latency, and the modes cyclic synchronous torque (10), cyclic
+synchronous position (8), profile position (1) and homing (6) on a one-inertia motor.
 
 It also watches the master: :attr:`Cia402Drive.unread_rpdos` counts every RPDO frame that arrived
 on a PDO whose communication and mapping parameters the master had not read back (over SDO)
@@ -36,6 +36,8 @@ SW = {"switch on disabled": 0x40, "ready to switch on": 0x21, "switched on": 0x2
       "operation enabled": 0x27, "quick stop active": 0x07, "fault": 0x08}
 #: motor: acceleration per per mille of torque [counts/s^2], viscous friction [1/s]
 ACC_PER_PERMILLE, FRICTION = 400.0, 2.0
+#: csp: the position loop reaches the target taken at a SYNC in this part of a SYNC period
+CSP_SETTLE = 0.8
 
 
 def _var(index: int, sub: int, name: str, dtype: int, access: str, default: int = 0) -> cod.ODVariable:
@@ -54,9 +56,10 @@ def _record(index: int, name: str, subs: list[cod.ODVariable], array: bool = Fal
 
 def object_dictionary(node_id: int, fixed: tuple[tuple[int, ...], ...] | None = None,
                       device_type: int = DEVICE_TYPE, product: int = PRODUCT,
-                      revision: int = REVISION) -> cod.ObjectDictionary:
+                      revision: int = REVISION, modes: int = 0x2A1) -> cod.ObjectDictionary:
     """The drive's dictionary. ``fixed``: per PDO (RPDO1, RPDO2, TPDO1, TPDO2) the objects its
-    read-only mapping holds; None: the commonly shipped mapping, writable."""
+    read-only mapping holds; None: the commonly shipped mapping, writable. ``modes``: 0x6502
+    (CiA 402: bit 0 pp, 5 homing, 7 csp, 9 cst)."""
     U8, U16, U32, I8, I16, I32 = (cod.UNSIGNED8, cod.UNSIGNED16, cod.UNSIGNED32, cod.INTEGER8,
                                   cod.INTEGER16, cod.INTEGER32)
     od = cod.ObjectDictionary()
@@ -97,7 +100,7 @@ def object_dictionary(node_id: int, fixed: tuple[tuple[int, ...], ...] | None = 
             (0x6083, "Profile acceleration", U32, "rw"), (0x6084, "Profile deceleration", U32, "rw"),
             (0x6098, "Homing method", I8, "rw"), (0x609A, "Homing acceleration", U32, "rw"),
             (0x6502, "Supported drive modes", U32, "ro")):
-        od.add_object(_var(index, 0, name, dtype, acc, 0x2A1 if index == 0x6502 else 0))
+        od.add_object(_var(index, 0, name, dtype, acc, modes if index == 0x6502 else 0))
     od.add_object(_record(0x6099, "Homing speeds", [
         _var(0x6099, 0, "Number of entries", U8, "ro", 2),
         _var(0x6099, 1, "Speed during search for switch", U32, "rw", 1000),
@@ -187,6 +190,8 @@ class Cia402Drive:
         self.cw = 0
         self.pos, self.vel, self.torque = 0.0, 0.0, 0
         self.profile: tuple[float, float] | None = None  #: (target, velocity) of a pp move
+        #: csp: (position, target, time) at the SYNC that took the target in force
+        self.csp: tuple[float, float, float] | None = None
         self.boot_at: float | None = 0.0  #: power-on: boot-up after bootup_s
         self.read_back: set[int] = set()  #: PDO comm indices read back since their last change
         self._reads: dict[int, set[int]] = {}
@@ -274,6 +279,8 @@ class Cia402Drive:
             sw |= 0x1000  # set-point acknowledge
         if mode == 6 and self._homed:
             sw |= 0x1400
+        if mode == 8 and self.state == "operation enabled":
+            sw |= 0x1000  # csp: the drive follows the command value
         return sw
 
     _acked = False
@@ -352,11 +359,18 @@ class Cia402Drive:
                 v = values.get(index, self.raw(index, sub))
                 out += int(v).to_bytes(bits // 8, "little", signed=v < 0)
             self.net.send_message(cob & 0x7FF, out)
+        if self.state == "operation enabled" and self.raw(0x6060) == 8:
+            # CiA 402 csp: the target position 0x607A is taken at the SYNC
+            self.csp = (self.pos, float(self.raw(0x607A)), self.net.now)
+        else:
+            self.csp = None
 
     # ---------------------------------------------------------------- time
     def step(self, dt: float) -> None:
         """The motor over ``dt`` [s]: cyclic torque drives an inertia; profile position moves
-        at the profile velocity (the drive's own position loop, idealised)."""
+        at the profile velocity, cyclic synchronous position reaches the target taken at a SYNC
+        at an even pace within ``CSP_SETTLE`` of a SYNC period (the drive's own position loop,
+        idealised)."""
         enabled = self.state == "operation enabled"
         self.enabled_ever |= enabled
         mode = self.raw(0x6060)
@@ -365,6 +379,12 @@ class Cia402Drive:
             acc = ACC_PER_PERMILLE * self.torque - FRICTION * self.vel
             self.vel += acc * dt
             self.pos += self.vel * dt
+        elif enabled and mode == 8:
+            if self.csp is not None:
+                start, target, t0 = self.csp
+                x = min(1.0, (self.net.now - t0) / (CSP_SETTLE * self.sync_period_s))
+                self.pos = start + (target - start) * x
+            self.torque, self.vel = 0, 0.0
         elif enabled and mode == 1 and self.profile is not None:
             target, v = self.profile
             step = v * dt

@@ -60,7 +60,7 @@ eds = "drive2.eds"
 
 
 def _run(tmp: Path, job: Callable[[Master], Awaitable[Any]], *, od_kw: dict[str, Any] | None = None,
-         behaviour: Behaviour | None = None, described: bool = True,
+         behaviour: Behaviour | None = None, described: bool = True, description: str = DESCRIPTION,
          ) -> tuple[Any, list[Cia402Drive], MasterBus]:
     """Drives 1 and 2 on a virtual bus, a master started from the description; ``job`` runs
     after discovery and enable, and the axes are always left safe."""
@@ -69,7 +69,7 @@ def _run(tmp: Path, job: Callable[[Master], Awaitable[Any]], *, od_kw: dict[str,
         od = object_dictionary(n, **(od_kw or {}))
         write_eds(str(tmp / f"drive{n}.eds"), od)
         nodes.append(Cia402Drive(n, od, behaviour if behaviour is not None and n == 1 else Behaviour()))
-    (tmp / "bus.toml").write_text(DESCRIPTION)
+    (tmp / "bus.toml").write_text(description)
     bus = MasterBus()
     clock = VirtualClock(bus, nodes)
     mst = Master(bus, clock, period_s=0.01, drives=descr.load(tmp / "bus.toml") if described else None,
@@ -117,6 +117,7 @@ def test_start_up_enable_move_stop(tmp_path: Path) -> None:
         seen = await _torque_move(mst, 1, 5000, 2.0)
         await mst.set_mode(2, Mode.PROFILE_POSITION)
         await mst.move(2, 3000, 500)
+        assert not mst.streams_position(2)  # ij_mode defaults to 1: profile position
         for _ in range(80):
             await mst.sync()
             await mst.end_of_period()
@@ -136,6 +137,56 @@ def test_start_up_enable_move_stop(tmp_path: Path) -> None:
     # last read back that PDO's mapping (the drive counts any other in unread_rpdos, asserted 0)
     rpdo_ids = {0x201, 0x202}
     assert sum(1 for _, i, _ in bus.sent if i in rpdo_ids) == sum(d.rpdo_frames for d in nodes)
+
+
+#: the description with the IJ in cyclic synchronous position
+CSP_DESCRIPTION = DESCRIPTION.replace("fdc_mode = 10\n", "fdc_mode = 10\nij_mode = 8\n")
+
+
+def test_csp_follows_the_streamed_set_points(tmp_path: Path) -> None:
+    """``ij_mode = 8``: the IJ's mode is cyclic synchronous position (0x6060 = 8); the master
+    sends a cycloid's (Eq 5-3) set-points, one per SYNC, in 0x607A of the RPDO it set up and read
+    back; the drive takes each at the SYNC after it and is there at the SYNC after that (its
+    idealised loop), so the position at each SYNC is the set-point sent two SYNCs before, and the
+    move ends on its target. Without ``ij_mode`` the master does not stream (profile position)."""
+    from master.trajectories import cycloid
+
+    points = [int(round(float(p))) for p in cycloid([0.01 * k for k in range(1, 51)], 0.0,
+                                                     4000.0, 0.5)[0]]
+
+    async def job(mst: Master) -> tuple[list[int], list[int], bool]:
+        await mst.set_mode(2, Mode.PROFILE_POSITION)  # the description's IJ mode
+        sent, seen = [], []
+        for k in range(60):
+            await mst.sync()
+            seen.append(mst.axes[2].position or 0)
+            sent.append(points[min(k, len(points) - 1)])
+            mst.set_point(2, sent[-1])
+            await mst.end_of_period()
+        return sent, seen, mst.streams_position(2)
+
+    (sent, seen, streams), nodes, bus = _run(tmp_path, job, description=CSP_DESCRIPTION)
+    d = nodes[1]
+    assert streams and d.raw(0x6060) == 8
+    assert [w >> 16 for w in (d.raw(0x1600, s) for s in range(1, d.raw(0x1600, 0) + 1))] == [
+        0x6040, 0x6071, 0x607A]
+    assert d.unread_rpdos == 0 and d.rpdo_frames >= 60
+    assert seen[0] == 0 and seen[-1] == 4000
+    for k in range(2, len(seen)):
+        assert seen[k] == sent[k - 2], (k, seen[k], sent[k - 2])
+    # and the drive really moved with the cycloid: half way (Eq 5-3 at t = T/2 = 25 periods,
+    # sent after SYNC 24) at SYNC 26
+    assert seen[26] == 2000
+
+
+def test_csp_refused_without_its_0x6502_bit(tmp_path: Path) -> None:
+    """A description asking for cyclic synchronous position of a drive whose 0x6502 lacks bit 7
+    (csp): refused in one line naming the node, 0x6502 and mode 8, before any drive is enabled."""
+    text, nodes = _refused(tmp_path, od_kw={"modes": 0x2A1 & ~0x80}, description=CSP_DESCRIPTION)
+    assert text == ("node 1: supported drive modes 0x00000221 (0x6502) lack mode 8, which the "
+                    "description asks for")
+    assert not any(d.enabled_ever for d in nodes)
+    assert all(d.rpdo_frames == 0 for d in nodes)
 
 
 def test_check_frames_can_fail(tmp_path: Path) -> None:

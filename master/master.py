@@ -596,7 +596,10 @@ class Master:
                                     "(it finds its commutation itself)")
             self._send_demand(ax, 0)
             if value is not None:
-                if ax.link.set(startup.TARGET_POSITION, ax.position or 0):
+                assert ax.drive is not None
+                # the position in force as the drive's target [its counts]: no jump at the switch
+                here = int(round((ax.position or 0) * ax.drive.counts_per_rev / 65536))
+                if ax.link.set(startup.TARGET_POSITION, here):
                     self._send_rpdo(ax)
                 await self.write(node, Ix.MODES, value)
             return

@@ -22,7 +22,7 @@ from hil.view.replay import check_log, replay
 from hil.view.sampler import FrameTap, Hub, Sampler, Stream
 from hil.view.sdo_trace import SdoTracker
 from hil.view.server import ViewServer
-from hil.view.state import SERIES_STEP_S, ViewState
+from hil.view.state import INJECTION_ROWS, SERIES_STEP_S, ViewState
 from master.master import Master
 from protocol import dictionary
 from protocol.cia402 import state_of
@@ -338,3 +338,37 @@ def test_view_starts_and_stops() -> None:
     view.close()
     assert view.state.done
     assert not view.idle.is_alive()
+
+
+def test_injections_ship_with_the_next_snapshot() -> None:
+    """An injection and a clear given to the view (as ``LiveFaults`` listeners do, in the rig's
+    thread) only queue; the next sample puts them in the snapshot the page gets, with their time,
+    kind, parameters and window as given; of many, the newest ``INJECTION_ROWS`` stay, numbered."""
+    import json
+
+    from hil.live_faults import Injection
+    from hil.view.live import View
+    view = View("t")  # not started: no idle thread samples behind the test's back
+    try:
+        fault = {"kind": "resolver_offset", "nodes": [1], "offset_counts": 300, "until_s": 2}
+        view.injected(Injection(12500, 0.5, "inject", fault, (0.5, 2.5)))
+        view.injected(Injection(25000, 1.0, "clear"))
+        assert view.state.snapshot()["injections"] == []  # queued: the rig did not wait
+        view.sampler.step()
+        expected = [
+            {"n": 1, "t_s": 0.5, "tick": 12500, "command": "inject", "kind": "resolver_offset",
+             "params": {"nodes": [1], "offset_counts": 300, "until_s": 2}, "window_s": [0.5, 2.5],
+             "until_cleared": False},
+            {"n": 2, "t_s": 1.0, "tick": 25000, "command": "clear", "kind": None, "params": {},
+             "window_s": None, "until_cleared": False}]
+        assert view.state.snapshot()["injections"] == expected
+        assert json.loads(view.hub.data)["injections"] == expected  # what the page is sent
+        for k in range(INJECTION_ROWS + 5):
+            view.injected(Injection(30000 + k, 1.2, "inject", {"kind": "stall"}, (1.2, 1.3)))
+        assert len(view.sampler.injections) == INJECTION_ROWS  # bounded while no sample comes
+        view.sampler.step()
+        listed = view.state.snapshot()["injections"]
+        assert [e["n"] for e in listed] == list(range(8, 8 + INJECTION_ROWS))
+        assert listed[-1]["until_cleared"] is True and listed[-1]["params"] == {}
+    finally:
+        view.server.server_close()

@@ -1,7 +1,8 @@
 """The live view in a real browser: Debian's Chromium, headless, driven by Selenium through the
 system chromedriver. A lockstep run with ``--view``: the page loads, the node states appear, the
 plots move over 2 s, an SDO transfer shows decoded in the trace; a run's candump log replayed by
-``hil view --log`` shows the same.
+``hil view --log`` shows the same; a fault injected into ``hil rig --control --view`` by
+``hil inject`` is listed with its time, parameters and window.
 
 Where Chromium is missing the tests skip, except under CI (CI=true), where they fail: CI's
 ``.ci/run`` installs it, so a skip there would hide a broken step. Wall-clock waits are generous
@@ -165,3 +166,41 @@ def test_replayed_log_in_the_browser(browser: Any, tmp_path: Path) -> None:
         assert src == f"replay of {log}"
     finally:
         replay.stop()
+
+
+_INJECTIONS = "return document.getElementById('injections').textContent;"
+
+
+def test_injection_shown_in_the_browser(browser: Any) -> None:
+    """`hil rig --control 0 --view` (real time, slowed, lag tolerated; no master on its bus) and
+    `hil inject resolver_offset`: the page's "Injected faults" panel
+    lists it at the virtual time the rig printed for it and `hil inject` answered, with its
+    parameters and its window (applied time + 2 s, as asked with --until 2)."""
+    from hil.buses import fresh_virtual_channel
+
+    served = _Served("rig", "--interface", "virtual", "--channel", fresh_virtual_channel(),
+                     "--control", "0", "--view", "--view-port", "0", "--time-scale", "0.5",
+                     "--max-lag", "1000", "--duration", "3600")
+    try:
+        url = served.url
+        port = served.wait_line(r"control interface on 127\.0\.0\.1:(\d+)").group(1)
+        browser.get(url)
+        assert browser.title == "IC DDR HIL view"
+        _until("the page's first snapshot", lambda: _js(browser, "return document.body.dataset.updates"))
+        assert _js(browser, _INJECTIONS) == ""
+        answer = subprocess.run(
+            [sys.executable, "-m", "hil", "inject", "resolver_offset", "--node", "1",
+             "--offset-counts", "300", "--until", "2", "--port", port], cwd=ROOT,
+            capture_output=True, text=True, timeout=PATIENCE_S, check=True).stdout
+        hit = re.search(r"injected resolver_offset at t=(\d+\.\d{6}) s \(tick \d+\); "
+                        r"window (\d+\.\d{6}) \.\. (\d+\.\d{6}) s", answer)
+        assert hit is not None, answer
+        t, lo, hi = hit.groups()
+        assert lo == t and float(hi) == pytest.approx(float(t) + 2, abs=2e-6)
+        served.wait_line(rf"rig: t={t} s inject resolver_offset nodes=\[1\] until_s=2 "
+                         "offset_counts=300")
+        want = (f"#1 {t} s inject resolver_offset nodes=[1] until_s=2 offset_counts=300 "
+                f"window {t} .. {hi} s")
+        _until(f"{want!r} in the Injected faults panel", lambda: want in _js(browser, _INJECTIONS))
+    finally:
+        served.stop()

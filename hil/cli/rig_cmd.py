@@ -8,7 +8,7 @@ import signal
 import sys
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import can
 
@@ -40,6 +40,9 @@ from master.rtstats import RtStats
 from protocol.dictionary import PROFILES
 from protocol.errors import IcddrError
 from protocol.timing import FEEDBACK_WINDOW_US, TICK_HZ
+
+if TYPE_CHECKING:
+    from hil.live_faults import Injection
 
 #: ``--duration`` upper bound [s] (11.6 days of protocol time).
 MAX_DURATION_S = 1e6
@@ -119,12 +122,15 @@ def run(args: argparse.Namespace) -> int:
     from hil.view.live import serving
     with serving(f"hil rig on {args.interface}:{args.channel}", args.view_host, args.view_port,
                  rate_hz=args.view_rate) as view:
-        code = _run(args, view.tap)
+        code = _run(args, view.tap, view.injected)
         view.finish()
         return code
 
 
-def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) -> int:
+def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None,
+         on_injection: Callable[[Injection], None] | None = None) -> int:
+    """The rig served; ``tap`` gets its CAN frames and ``on_injection`` each
+    :class:`hil.live_faults.Injection` made through --control (the live view's)."""
     params = RigParams(resolver_noise_bits=args.noise_bits, inductance=args.inductance)
     stats = RtStats()
     opts = args.bus_options
@@ -139,7 +145,7 @@ def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) ->
                                      args.feedback_window / 1000.0), profile=args.profile,
                       boot_ms=args.boot_ms, transition_ms=args.transition_ms)
         mode = "lockstep" if args.lockstep else f"real time x{args.time_scale:g}"
-        live, control = _open_control(args, rig)
+        live, control = _open_control(args, rig, on_injection)
         print(f"rig: axes {rig.node_ids} ({args.profile} profile) on {args.interface}:"
               f"{args.channel}, {mode}; Ctrl-C stops",
               file=sys.stderr, flush=True)
@@ -173,14 +179,18 @@ def _run(args: argparse.Namespace, tap: Callable[[can.Message], None] | None) ->
     return 0
 
 
-def _open_control(args: argparse.Namespace, rig: Rig) -> tuple[Any, Any]:
-    """With --control: the live faults of the rig and its control interface, serving."""
+def _open_control(args: argparse.Namespace, rig: Rig,
+                  on_injection: Callable[[Injection], None] | None = None) -> tuple[Any, Any]:
+    """With --control: the live faults of the rig and its control interface, serving; each
+    injection printed and given to ``on_injection`` (the live view's, with --view)."""
     if args.control is None:
         return None, None
     from hil.live_faults import ControlServer, LiveFaults
 
     live = LiveFaults(rig, seed=args.seed)
     live.listeners.append(lambda ev: print(ev.describe(), file=sys.stderr, flush=True))
+    if on_injection is not None:
+        live.listeners.append(on_injection)
     try:
         control = ControlServer(live, args.control_host, args.control).start()
     except OSError as exc:

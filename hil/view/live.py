@@ -5,11 +5,14 @@ from __future__ import annotations
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from hil.view.sampler import DEFAULT_BUDGET, DEFAULT_RATE_HZ, FrameTap, Hub, IdleSampler, Sampler
 from hil.view.server import DEFAULT_HOST, ViewServer
 from hil.view.state import ViewState
+
+if TYPE_CHECKING:
+    from hil.live_faults import Injection
 
 
 class View:
@@ -24,6 +27,19 @@ class View:
         self.idle = IdleSampler(self.sampler)
         self.server = ViewServer(self.hub, host, port)
         self.url = self.server.url
+        self._injections = 0
+
+    def injected(self, ev: Injection) -> None:
+        """A fault injected into the live rig, or a clear (a :class:`hil.live_faults.LiveFaults`
+        listener, called in the rig's thread): listed on the page from the next snapshot on. It
+        only appends to a bounded queue, so the rig never waits on the view."""
+        self._injections += 1
+        params: dict[str, Any] = {k: v for k, v in ev.fault.items() if k != "kind"}
+        self.sampler.injected({
+            "n": self._injections, "t_s": ev.time_s, "tick": ev.tick, "command": ev.command,
+            "kind": ev.fault.get("kind"), "params": params,
+            "window_s": None if ev.window_s is None else list(ev.window_s),
+            "until_cleared": ev.command == "inject" and "until_s" not in ev.fault})
 
     def start(self) -> View:
         self.sampler.step()  # the page has a snapshot from its first request

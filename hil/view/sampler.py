@@ -18,6 +18,10 @@ the run waits for the OS to schedule the other thread, which on a loaded machine
 When the run makes more frames than a sample may feed, the oldest part is thinned (:data:`THINNED`,
 :data:`DROPPED`; the frames left out are counted): the plots keep one point per step, and every
 SDO transfer, state change and EMCY still shows.
+
+Faults injected into a live rig come the same way: :meth:`Sampler.injected` (the rig's thread)
+appends to a bounded queue and the next sample hands them to the state, so they ship with the
+next snapshot.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ from typing import Any
 
 import can
 
-from hil.view.state import SERIES_STEP_S, ViewState
+from hil.view.state import INJECTION_ROWS, SERIES_STEP_S, ViewState
 from protocol import messages as m
 from protocol.errors import DecodeError
 
@@ -145,6 +149,8 @@ class Sampler:
         self.budget = budget
         self._run_cpu0: float | None = None  #: the run thread's CPU clock at its first frame [s]
         self.frames: deque[can.Message] = deque(maxlen=TAP_FRAMES)
+        #: injections not yet given to the state (deque's append and popleft are atomic: any thread)
+        self.injections: deque[dict[str, Any]] = deque(maxlen=INJECTION_ROWS)
         self._kind: dict[int, int] = {}
         self._thinned_at: dict[int, float] = {}  #: can_id -> bus time of the last one fed [s]
         self._next_s = 0.0
@@ -189,9 +195,16 @@ class Sampler:
         finally:
             self._busy.release()
 
+    def injected(self, entry: dict[str, Any]) -> None:
+        """An injection for the next snapshot (:meth:`ViewState.injected`); any thread, never waits."""
+        self.injections.append(entry)
+
     def _step(self) -> None:
         t0 = time.thread_time()
         self.last_s = time.monotonic()
+        pending = self.injections
+        for _ in range(len(pending)):
+            self.state.injected(pending.popleft())
         q = self.frames
         n = len(q)
         batch = [q.popleft() for _ in range(n)]

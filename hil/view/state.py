@@ -4,7 +4,8 @@ the joint angles (FEEDBACK positions), the demands (STATUS: applied; DEMAND: sen
 of a profile-position move (the MOVE frame's cycloid, Eq 5-3, from where the axis was when the
 move started), EMCYs, bus load per sender and in all, the timing figures (SDO round trip,
 heartbeat jitter, SYNC-to-FEEDBACK delay) and a trace decoded against the DBC
-(``protocol.messages``) and the EDS (:mod:`hil.view.sdo_trace`).
+(``protocol.messages``) and the EDS (:mod:`hil.view.sdo_trace`). One thing is not on the bus: the
+faults injected into a live rig (``hil rig --control --view``), given by :meth:`ViewState.injected`.
 
 Not thread-safe: one sampler thread feeds it and takes its snapshots (:mod:`hil.view.server`).
 """
@@ -43,6 +44,7 @@ TRACE_ROWS = 40
 EVENT_ROWS = 40
 EMCY_ROWS = 20
 SDO_ROWS = 20
+INJECTION_ROWS = 20
 #: Recent samples each timing figure is taken over.
 TIMING_SAMPLES = 100
 #: Frames of the cycle (SYNC, the PDOs sent at each SYNC, heartbeats): left out of the events list.
@@ -103,6 +105,7 @@ class ViewState:
         self._events: deque[str] = deque(maxlen=EVENT_ROWS)
         self._emcy: deque[dict[str, Any]] = deque(maxlen=EMCY_ROWS)
         self._sdo_lines: deque[str] = deque(maxlen=SDO_ROWS)
+        self._injections: deque[dict[str, Any]] = deque(maxlen=INJECTION_ROWS)
         self._load: deque[tuple[float, str, int, bytes]] = deque()
         self._bits: dict[tuple[int, bytes], int] = {}  #: frame bits [bit times], a bounded cache
         self._drive_names: dict[int, str] = {}
@@ -175,6 +178,13 @@ class ViewState:
         if not isinstance(fr, _CYCLIC) and not isinstance(fr, m.SdoFrame):
             self._events.append(self._line(t_s, can_id, data))
         self._account(t_s, sender, can_id, data)
+
+    def injected(self, entry: dict[str, Any]) -> None:
+        """One injection or clear of a live rig (:meth:`hil.view.live.View.injected` makes the
+        entry: ``n``, its number from 1; ``t_s`` [s of virtual time]; ``tick``; ``command``;
+        ``kind``; ``params``; ``window_s`` [s of virtual time] or None; ``until_cleared``);
+        the newest :data:`INJECTION_ROWS` are listed."""
+        self._injections.append(entry)
 
     def _account(self, t_s: float, sender: str, can_id: int, data: bytes) -> None:
         load = self._load
@@ -297,6 +307,7 @@ class ViewState:
             "nodes": nodes, "arm": self._arm(), "emcy": list(self._emcy),
             "load": self._bus_load(), "sdo_round_trip_ms": _stats_ms(self._sdo_rtt),
             "sdo": list(self._sdo_lines), "events": list(self._events),
+            "injections": list(self._injections),
             "trace": [self._line(*f) for f in self._trace],
             "window_s": SERIES_WINDOW_S, "gap_s": 3 * SERIES_STEP_S,
         }

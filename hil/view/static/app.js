@@ -130,6 +130,17 @@ function renderLines(id, lines) {
   }));
 }
 
+// one injection or clear of a live rig: {n, t_s, tick, command, kind, params, window_s, until_cleared}
+function injectionLine(e) {
+  const head = "#" + e.n + " " + fmt(e.t_s, 6) + " s ";
+  if (e.command !== "inject") return head + e.command + ": every injected fault removed";
+  const args = Object.entries(e.params).map(([k, v]) => k + "=" + JSON.stringify(v)).join(" ");
+  const w = e.window_s;
+  const win = !w ? "" : e.until_cleared ? " from " + fmt(w[0], 6) + " s until cleared"
+    : " window " + fmt(w[0], 6) + " .. " + fmt(w[1], 6) + " s";
+  return head + "inject " + e.kind + (args ? " " + args : "") + win;
+}
+
 function render(s) {
   last = s;
   updates += 1;
@@ -150,6 +161,7 @@ function render(s) {
   renderLines("emcy", s.emcy.map((e) => fmt(e.t_s, 4) + " axis " + e.node + " " + e.error_code +
     " reg " + e.error_register + " " + e.fault + " info " + e.info));
   renderLines("sdo", s.sdo);
+  renderLines("injections", (s.injections || []).map(injectionLine));
   text($("trace"), ($("cyclic").checked ? s.trace : s.events).slice().reverse().join("\n"));
 }
 

@@ -358,9 +358,9 @@ def test_injections_ship_with_the_next_snapshot() -> None:
         expected = [
             {"n": 1, "t_s": 0.5, "tick": 12500, "command": "inject", "kind": "resolver_offset",
              "params": {"nodes": [1], "offset_counts": 300, "until_s": 2}, "window_s": [0.5, 2.5],
-             "until_cleared": False},
+             "open_ended": False},
             {"n": 2, "t_s": 1.0, "tick": 25000, "command": "clear", "kind": None, "params": {},
-             "window_s": None, "until_cleared": False}]
+             "window_s": None, "open_ended": False}]
         assert view.state.snapshot()["injections"] == expected
         assert json.loads(view.hub.data)["injections"] == expected  # what the page is sent
         for k in range(INJECTION_ROWS + 5):
@@ -369,6 +369,6 @@ def test_injections_ship_with_the_next_snapshot() -> None:
         view.sampler.step()
         listed = view.state.snapshot()["injections"]
         assert [e["n"] for e in listed] == list(range(8, 8 + INJECTION_ROWS))
-        assert listed[-1]["until_cleared"] is True and listed[-1]["params"] == {}
+        assert listed[-1]["open_ended"] is True and listed[-1]["params"] == {}
     finally:
         view.server.server_close()

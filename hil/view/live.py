@@ -39,7 +39,7 @@ class View:
             "n": self._injections, "t_s": ev.time_s, "tick": ev.tick, "command": ev.command,
             "kind": ev.fault.get("kind"), "params": params,
             "window_s": None if ev.window_s is None else list(ev.window_s),
-            "until_cleared": ev.command == "inject" and "until_s" not in ev.fault})
+            "open_ended": ev.command == "inject" and "until_s" not in ev.fault})
 
     def start(self) -> View:
         self.sampler.step()  # the page has a snapshot from its first request

@@ -182,8 +182,8 @@ class ViewState:
     def injected(self, entry: dict[str, Any]) -> None:
         """One injection or clear of a live rig (:meth:`hil.view.live.View.injected` makes the
         entry: ``n``, its number from 1; ``t_s`` [s of virtual time]; ``tick``; ``command``;
-        ``kind``; ``params``; ``window_s`` [s of virtual time] or None; ``until_cleared``);
-        the newest :data:`INJECTION_ROWS` are listed."""
+        ``kind``; ``params``; ``window_s`` [s of virtual time] or None; ``open_ended``: no
+        ``until_s`` given); the newest :data:`INJECTION_ROWS` are listed."""
         self._injections.append(entry)
 
     def _account(self, t_s: float, sender: str, can_id: int, data: bytes) -> None:

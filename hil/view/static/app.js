@@ -130,13 +130,14 @@ function renderLines(id, lines) {
   }));
 }
 
-// one injection or clear of a live rig: {n, t_s, tick, command, kind, params, window_s, until_cleared}
+// one injection or clear of a live rig: {n, t_s, tick, command, kind, params, window_s, open_ended}
 function injectionLine(e) {
   const head = "#" + e.n + " " + fmt(e.t_s, 6) + " s ";
   if (e.command !== "inject") return head + e.command + ": every injected fault removed";
   const args = Object.entries(e.params).map(([k, v]) => k + "=" + JSON.stringify(v)).join(" ");
   const w = e.window_s;
-  const win = !w ? "" : e.until_cleared ? " from " + fmt(w[0], 6) + " s until cleared"
+  // no --until: open-ended (a one-shot kind such as a stall acts once at its start)
+  const win = !w ? "" : e.open_ended ? " from " + fmt(w[0], 6) + " s, no end given"
     : " window " + fmt(w[0], 6) + " .. " + fmt(w[1], 6) + " s";
   return head + "inject " + e.kind + (args ? " " + args : "") + win;
 }

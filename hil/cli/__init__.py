@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import logging
+import os
 import sys
 from collections.abc import Sequence
 
@@ -68,6 +69,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"error: {str(exc) or 'interrupted'}", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # the reader of our output went away (`hil conformance --list | head`): end quietly, as
+        # Unix tools do, with stdout pointed at /dev/null so that the exit's flush cannot fail
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 141  # 128 + SIGPIPE
     except (IcddrError, ValueError, OSError) as exc:
         if args.debug:
             raise

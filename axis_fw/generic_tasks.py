@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from axis_fw import generic, pdo_map, reactions, stopping
+from axis_fw import generic, pdo_map
 from axis_fw.tasks import (  # noqa: F401  (the slice table names them in this module too)
     _check_following_error,
     _decode,
@@ -30,6 +30,7 @@ from axis_fw.tasks import (  # noqa: F401  (the slice table names them in this m
     process_readings,
     read_resolver,
     set_limits,
+    stop_or_idle,
 )
 from protocol import messages as m
 from protocol.cia402 import DriveState, Mode
@@ -116,17 +117,8 @@ def application(fw: GenericAxisFirmware) -> None:
     """The commutation offset search, then the mode (see the module docstring)."""
     generic.update_velocity(fw)
     d = fw.drive
-    st = d.state
-    if fw.stop is not None:  # a braked stop (axis_fw.stopping), as in axis_fw.tasks
-        stopping.step(fw)
-        return
-    if st in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE):
-        fw.demand_request = (fw.motion.update(fw.now, fw.position)
-                             if reactions.reaction_step(fw) else 0)
-        return
-    if st is not S.OPERATION_ENABLED or stopping.halted(fw):
-        fw.demand_request = 0
-        if st is not S.OPERATION_ENABLED:
+    if stop_or_idle(fw):  # axis_fw.tasks's: stops, reactions, idle
+        if d.state is not S.OPERATION_ENABLED:
             fw.calibrator = None  # a search cut short starts again at the next enable
         return
     if fw.calibrator is not None:

@@ -189,20 +189,29 @@ def send_data(fw: AxisFirmware) -> None:
     if fw.hb.due(fw.now) and fw.nmt.state is not NmtState.INITIALISING:
         fw._send(m.Heartbeat(fw.node_id, int(fw.nmt.state)))
 
-def application(fw: AxisFirmware) -> None:
-    """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds."""
-    d = fw.drive
-    st = d.state
+def stop_or_idle(fw: AxisFirmware) -> bool:
+    """The part of Application every profile shares (``axis_fw.generic_tasks`` too): a braked stop
+    (``axis_fw.stopping``), the quick-stop and fault reactions, and demand 0 outside OPERATION
+    ENABLED or under halt. True when it set the demand (the mode's part is then skipped)."""
+    st = fw.drive.state
     if fw.stop is not None:  # a braked stop (axis_fw.stopping)
         stopping.step(fw)
-        return
+        return True
     if st in (S.QUICK_STOP_ACTIVE, S.FAULT_REACTION_ACTIVE):
         fw.demand_request = (fw.motion.update(fw.now, fw.position)
-                               if reactions.reaction_step(fw) else 0)
-        return
+                             if reactions.reaction_step(fw) else 0)
+        return True
     if st is not S.OPERATION_ENABLED or stopping.halted(fw):
         fw.demand_request = 0
+        return True
+    return False
+
+
+def application(fw: AxisFirmware) -> None:
+    """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds."""
+    if stop_or_idle(fw):
         return
+    d = fw.drive
     mode = d.mode
     if mode is Mode.PROFILE_POSITION:
         fw.demand_request = fw.motion.update(fw.now, fw.position)

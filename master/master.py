@@ -448,18 +448,10 @@ class Master:
         if self.drives is not None:
             return await self._start_up(timeout_s if timeout_s != DISCOVERY_TIMEOUT_S
                                         else self.drives.bootup_s)
-        self.operating = False
-        self.keeper.cyclic.clear()
+        for ax in await self._reset_communication(timeout_s):
+            raise ProtocolError(f"axis {ax.node_id} did not boot up within {timeout_s} s of "
+                                "NMT reset communication")
         for ax in self.axes.values():
-            ax.booted = False
-        self.nmt(NmtCommand.RESET_COMM)
-        deadline = self.clock.now() + timeout_s
-        while not all(ax.booted for ax in self.axes.values()) and self.clock.now() < deadline:
-            await self.sleep(0.001)
-        for ax in self.axes.values():
-            if not ax.booted:
-                raise ProtocolError(f"axis {ax.node_id} did not boot up within {timeout_s} s of "
-                                    "NMT reset communication")
             dtype = await self.read(ax.node_id, Ix.DEVICE_TYPE)
             if dtype & 0xFFFF != DEVICE_TYPE & 0xFFFF:
                 raise ProtocolError(f"axis {ax.node_id}: device type 0x{dtype:08X} is not a CiA 402 drive")
@@ -469,21 +461,26 @@ class Master:
                                     f"master {PROTOCOL_VERSION[0]}.{PROTOCOL_VERSION[1]}")
             await self.write(ax.node_id, Ix.CYCLE_PERIOD, int(round(self.period_s * 1e6)))
 
-    async def _start_up(self, timeout_s: float) -> None:
-        """Start-up from the bus description (``master.startup``): NMT RESET_COMM, boot-up of every
-        drive within its boot-up time, then per drive its identity, the cycle period, its start-up
-        SDO writes, its supported modes and its PDOs (read back; set up where writable)."""
+    async def _reset_communication(self, timeout_s: float) -> list[RemoteAxis]:
+        """NMT RESET_COMM to all, then wait up to ``timeout_s`` for every axis's boot-up; the
+        axes that did not boot up (discovery and the description's start-up both begin so)."""
         self.operating = False
+        self.keeper.cyclic.clear()
         for ax in self.axes.values():
             ax.booted = False
         self.nmt(NmtCommand.RESET_COMM)
         deadline = self.clock.now() + timeout_s
         while not all(ax.booted for ax in self.axes.values()) and self.clock.now() < deadline:
             await self.sleep(0.001)
-        for ax in self.axes.values():
-            if not ax.booted:
-                raise StartupError(f"node {ax.node_id}: no boot-up within {timeout_s:g} s of NMT "
-                                   "reset communication (the description's bootup_s)")
+        return [ax for ax in self.axes.values() if not ax.booted]
+
+    async def _start_up(self, timeout_s: float) -> None:
+        """Start-up from the bus description (``master.startup``): NMT RESET_COMM, boot-up of every
+        drive within its boot-up time, then per drive its identity, the cycle period, its start-up
+        SDO writes, its supported modes and its PDOs (read back; set up where writable)."""
+        for ax in await self._reset_communication(timeout_s):
+            raise StartupError(f"node {ax.node_id}: no boot-up within {timeout_s:g} s of NMT "
+                               "reset communication (the description's bootup_s)")
         self._pdo_rx.clear()
         for ax in self.axes.values():
             assert ax.drive is not None

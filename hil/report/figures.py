@@ -1,31 +1,60 @@
 """The report's figures (matplotlib, no screen needed): Figs 5.5 to 5.11 of the thesis and the IJ
-search. Every axis has its unit; axes are scaled to the data shown, so no curve is cut off."""
+search. Every axis has its unit; axes are scaled to the data shown, so no curve is cut off.
+
+Drawn for speed (the report of ``hil run`` waits for them): a bare ``Figure`` on the Agg canvas
+(no pyplot, no figure manager), each figure's margins fixed (:data:`LAYOUTS`: what
+``tight_layout`` found for the chapter-5 run's figures, with room to spare for wider tick labels)
+instead of measured at every save (tight_layout draws every text twice), and PNG written with
+fast zlib settings (:data:`PNG_COMPRESS_LEVEL`). The curves themselves have at most a few
+thousand points, under two per pixel column: all of them are drawn."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from master.chapter5 import Chapter5Result  # noqa: E402
-from master.experiment import MovementResult  # noqa: E402
-from master.identify_over_can import RunData, samples_from_positions  # noqa: E402
-from master.ij_tuning import Trial  # noqa: E402
+from master.chapter5 import Chapter5Result
+from master.experiment import MovementResult
+from master.identify_over_can import RunData, samples_from_positions
+from master.ij_tuning import Trial
 
 #: RLS samples left out of the stepwise plot: the start-up, while P(0) = 1e10 I still dominates.
 STEPWISE_SKIP: int = 50
 JOINT = ("joint 1", "joint 2")
+#: Figure resolution [dots per inch].
+DPI: int = 100
+#: zlib level of the PNGs (1: fastest; the plots are flat colours, so the files stay small).
+PNG_COMPRESS_LEVEL: int = 1
+#: Fixed margins and gaps per figure kind (``Figure.subplots_adjust``'s arguments, fractions of
+#: the figure): tight_layout's result on the chapter-5 run's figures, widened a little.
+LAYOUTS: dict[str, dict[str, float]] = {
+    "excitation": {"left": 0.08, "right": 0.985, "bottom": 0.065, "top": 0.9, "wspace": 0.19,
+                   "hspace": 0.16},
+    "stepwise": {"left": 0.05, "right": 0.985, "bottom": 0.175, "top": 0.8, "wspace": 0.42},
+    "movement": {"left": 0.105, "right": 0.98, "bottom": 0.06, "top": 0.945, "hspace": 0.13},
+    "ij_search": {"left": 0.06, "right": 0.905, "bottom": 0.155, "top": 0.82, "wspace": 0.35},
+}
+
+#: Axes titles at the top edge (matplotlib's default place), given, so that matplotlib does not
+#: measure every tick label to move a title clear of an offset text these plots do not have.
+TITLE_Y: float = 1.0
 
 
-def _save(fig: plt.Figure, path: Path) -> str:
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+def _figure(kind: str, width_in: float, height_in: float) -> Figure:
+    """An empty figure of ``width_in`` x ``height_in`` inches on the Agg canvas, laid out as
+    :data:`LAYOUTS` says for ``kind``."""
+    fig = Figure(figsize=(width_in, height_in), dpi=DPI)
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(**LAYOUTS[kind])
+    return fig
+
+
+def _save(fig: Figure, path: Path) -> str:
+    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": PNG_COMPRESS_LEVEL})
     return path.name
 
 
@@ -38,7 +67,8 @@ def excitation(path: Path, run: RunData, fig_name: str, label: str = "") -> str:
     rows = [("input U [counts]", run.U), ("measured angle A [deg]", np.degrees(run.A)),
             ("velocity (Eq 3-30) [deg/s]", np.degrees(s.W)),
             ("acceleration (Eq 3-30 twice) [deg/s²]", np.degrees(s.Acc))]
-    fig, axes = plt.subplots(len(rows), 2, figsize=(12, 9), sharex=True)
+    fig = _figure("excitation", 12, 9)
+    axes = fig.subplots(len(rows), 2, sharex=True)
     for r, (ylabel, y) in enumerate(rows):
         for j in range(2):
             ax = axes[r, j]
@@ -46,7 +76,7 @@ def excitation(path: Path, run: RunData, fig_name: str, label: str = "") -> str:
             ax.set_ylabel(ylabel, fontsize=8)
             ax.grid(alpha=0.3)
             if r == 0:
-                ax.set_title(JOINT[j])
+                ax.set_title(JOINT[j], y=TITLE_Y)
     for j in range(2):
         axes[-1, j].set_xlabel("time [s]")
     fig.suptitle(f"{fig_name}: square waves, level {run.spec.level:g}, {run.spec.samples} samples at "
@@ -57,7 +87,8 @@ def excitation(path: Path, run: RunData, fig_name: str, label: str = "") -> str:
 
 def stepwise(path: Path, res: Chapter5Result, truth: Sequence[float] | None, label: str = "") -> str:
     """Fig 5.7: recursive estimates sample by sample (level 6000), with the rig's Θ dashed."""
-    fig, axes = plt.subplots(1, 5, figsize=(15, 3.4), sharex=True)
+    fig = _figure("stepwise", 15, 3.4)
+    axes = fig.subplots(1, 5, sharex=True)
     units = ["counts s²/rad"] * 3 + ["counts s/rad"] * 2
     for name, hist in res.stepwise.items():
         k = np.arange(len(hist))[STEPWISE_SKIP:]
@@ -66,7 +97,7 @@ def stepwise(path: Path, res: Chapter5Result, truth: Sequence[float] | None, lab
     for j, ax in enumerate(axes):
         if truth is not None:
             ax.axhline(truth[j], ls="--", color="k", lw=0.8, label="rig's true Θ")
-        ax.set_title(f"Θ{j + 1}")
+        ax.set_title(f"Θ{j + 1}", y=TITLE_Y)
         ax.set_ylabel(f"Θ{j + 1} [{units[j]}]", fontsize=8)
         ax.set_xlabel("sample")
         ax.grid(alpha=0.3)
@@ -81,7 +112,8 @@ def movement(path: Path, fdc: MovementResult, ij: MovementResult, fig_name: str,
              label: str = "") -> str:
     """Figs 5.8-5.11: the reference trajectory, joint tracking errors and tip error against time,
     both schemes."""
-    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    fig = _figure("movement", 8, 10)
+    axes = fig.subplots(4, 1, sharex=True)
     ref = np.asarray(fdc.reference_deg)
     if len(ref):
         for j in range(2):
@@ -103,13 +135,14 @@ def movement(path: Path, fdc: MovementResult, ij: MovementResult, fig_name: str,
     axes[3].legend(fontsize=8)
     axes[3].grid(alpha=0.3)
     axes[0].set_title(f"{fig_name}: movement {fdc.name}" + (f"\n{label}" if label else ""),
-                      fontsize=10)
+                      fontsize=10, y=TITLE_Y)
     return _save(fig, path)
 
 
 def ij_search(path: Path, trials: Sequence[Trial], label: str = "") -> str:
     """The IJ search: each candidate's score against ζ, one curve per natural frequency."""
-    fig, axes = plt.subplots(1, 2, figsize=(12, 3.8))
+    fig = _figure("ij_search", 12, 3.8)
+    axes = fig.subplots(1, 2)
     for j, ax in enumerate(axes):
         mine = [t for t in trials if t.joint == j]
         for fn in sorted({t.natural_hz for t in mine}):
@@ -118,7 +151,7 @@ def ij_search(path: Path, trials: Sequence[Trial], label: str = "") -> str:
         if mine:
             b = min(mine, key=lambda t: t.max_error_deg)
             ax.plot([b.damping], [b.max_error_deg], "k*", ms=10, label="chosen")
-        ax.set_title(f"{JOINT[j]} (the other locked)")
+        ax.set_title(f"{JOINT[j]} (the other locked)", y=TITLE_Y)
         ax.set_xlabel("damping ratio ζ [1]")
         ax.set_ylabel("max tracking error in the trial [deg]")
         ax.grid(alpha=0.3)

@@ -39,7 +39,7 @@ from master.identify_over_can import (
     choose_phase,
     estimate_all,
     excite,
-    output_error_deg,
+    output_errors_deg,
     prediction_error,
     stepwise,
     stop_margin_deg,
@@ -85,7 +85,8 @@ def select(estimates: list[Estimate], runs: list[RunData]) -> Selection:
     if not cands:
         raise ValueError("no structure gave a positive Θ at the last level")
     pred = {e.structure: prediction_error(Theta(*e.theta), held) for e in cands}
-    oe = {e.structure: output_error_deg(Theta(*e.theta), held) for e in cands}
+    oe = dict(zip((e.structure for e in cands),
+                  output_errors_deg([Theta(*e.theta) for e in cands], held)))
     best = min(cands, key=lambda e: pred[e.structure])
     return Selection(best.structure, best.level, best.theta, pred, oe,
                      RULE.format(hi=fit.spec.level, lo=held.spec.level))

@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import linalg, stats
+from scipy import linalg, special
 
 
 @dataclass(frozen=True)
@@ -49,7 +49,9 @@ def batch_ls(y: np.ndarray, Psi: np.ndarray) -> LsResult:
     if info != 0:
         raise ValueError(f"regressors are rank deficient (R[{info - 1}, {info - 1}] = 0)")
     cov = s2 * (Rinv @ Rinv.T)
-    half = stats.t.ppf(0.975, dof) * np.sqrt(np.diag(cov))
+    # Student t's 97.5 % quantile: scipy.special's inverse CDF, which is what stats.t.ppf returns
+    # (the same value), without importing scipy.stats (a second of import)
+    half = special.stdtrit(dof, 0.975) * np.sqrt(np.diag(cov))
     sv = np.linalg.svd(Psi, compute_uv=False)
     return LsResult(theta, half, cov, float(sv[0] / sv[-1]), float(np.sqrt(np.mean(resid**2))), dof)
 

@@ -13,7 +13,6 @@ A Savitzky-Golay differentiator is provided for comparison.
 from __future__ import annotations
 
 import numpy as np
-from scipy import signal
 
 
 def differentiator_taps(fs_hz: float, fc_hz: float = 30.0, length: int = 61, beta: float = 4.0
@@ -64,6 +63,8 @@ def apply_noncausal(taps: np.ndarray, x: np.ndarray) -> np.ndarray:
 def savgol_differentiate(x: np.ndarray, fs_hz: float, window: int = 21, order: int = 3,
                          deriv: int = 1) -> np.ndarray:
     """Savitzky-Golay derivative (for comparison with Eq 3-30)."""
+    from scipy import signal  # here: scipy.signal imports scipy.stats, a second the run need not pay
+
     return np.asarray(signal.savgol_filter(x, window, order, deriv=deriv, delta=1.0 / fs_hz, axis=0,
                                            mode="interp"))
 

@@ -24,7 +24,7 @@ profile of Fig 5.7.
 from __future__ import annotations
 
 import math
-from collections.abc import Awaitable, Callable
+from collections.abc import Awaitable, Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -76,37 +76,57 @@ def square_inputs(level: float, n: int, dt: float, phase: float) -> np.ndarray:
                      level * waveform("I", t, FREQS_HZ[1], -phase)], axis=1)
 
 
-def simulate(theta: Theta, U: np.ndarray, dt: float, substeps: int = 4) -> np.ndarray:
+def simulate(theta: Theta | Sequence[Theta], U: np.ndarray, dt: float, substeps: int = 4
+             ) -> np.ndarray:
     """Angles (batch, n+1, 2) [rad] of Eq 2-65 (errata 1) from rest at (0, 0) under inputs ``U``
-    (batch, n, 2) held over each sample; RK4 with ``substeps`` steps per sample."""
-    th = theta
+    (batch, n, 2) held over each sample; RK4 with ``substeps`` steps per sample. ``theta``: one Θ
+    for every run of the batch, or one per run (then ``U`` may be (n, 2), the same inputs for all).
+
+    Vectorised over the batch, with the state held as rows (A1, A2, W1, W2) of one (4, batch)
+    array: each step is a few dozen NumPy operations on the whole batch, whose results are those
+    of the same operations run by run (elementwise IEEE arithmetic in the same order)."""
+    thetas = [theta] if isinstance(theta, Theta) else list(theta)
     if U.ndim == 2:
-        U = U[None]
+        U = np.broadcast_to(U[None], (len(thetas), *U.shape)) if len(thetas) > 1 else U[None]
     b, n, _ = U.shape
-    x = np.zeros((b, 4))  # A1, A2, W1, W2
+    if len(thetas) not in (1, b):
+        raise ValueError(f"need one Θ or one per run ({b}), got {len(thetas)}")
+    # Θ1..Θ5 as scalars (one Θ) or (batch,) arrays (one per run)
+    t1, t2, t3, t4, t5 = (np.array(v) if len(thetas) > 1 else v[0]
+                          for v in zip(*((th.t1, th.t2, th.t3, th.t4, th.t5) for th in thetas)))
+    t13 = t1 * t3
+    Ut = np.ascontiguousarray(U.transpose(2, 1, 0))  # (2, n, batch): each input a contiguous row
+    x = np.zeros((4, b))  # A1, A2, W1, W2
     out = np.empty((b, n + 1, 2))
     out[:, 0] = 0.0
     h = dt / substeps
+    half_h, sixth_h = 0.5 * h, h / 6
 
-    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        d = x[:, 1] - x[:, 0]
+    def f(x: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
+        w1, w2 = x[2], x[3]
+        d = x[1] - x[0]
         C, S = np.cos(d), np.sin(d)
-        r1 = u[:, 0] + th.t2 * S * x[:, 3] ** 2 - th.t4 * x[:, 2]
-        r2 = u[:, 1] - th.t2 * S * x[:, 2] ** 2 - th.t5 * x[:, 3]
-        m12 = th.t2 * C
-        det = th.t1 * th.t3 - m12 * m12
-        return np.stack([x[:, 2], x[:, 3], (th.t3 * r1 - m12 * r2) / det,
-                         (th.t1 * r2 - m12 * r1) / det], axis=1)
+        t2S = t2 * S
+        r1 = u0 + t2S * w2 ** 2 - t4 * w1
+        r2 = u1 - t2S * w1 ** 2 - t5 * w2
+        m12 = t2 * C
+        det = t13 - m12 * m12
+        dx = np.empty_like(x)
+        dx[0] = w1
+        dx[1] = w2
+        dx[2] = (t3 * r1 - m12 * r2) / det
+        dx[3] = (t1 * r2 - m12 * r1) / det
+        return dx
 
     for k in range(n):
-        u = U[:, k]
+        u0, u1 = Ut[0, k], Ut[1, k]
         for _ in range(substeps):
-            k1 = f(x, u)
-            k2 = f(x + 0.5 * h * k1, u)
-            k3 = f(x + 0.5 * h * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[:, k + 1] = x[:, :2]
+            k1 = f(x, u0, u1)
+            k2 = f(x + half_h * k1, u0, u1)
+            k3 = f(x + half_h * k2, u0, u1)
+            k4 = f(x + h * k3, u0, u1)
+            x = x + sixth_h * (k1 + 2 * k2 + 2 * k3 + k4)
+        out[:, k + 1] = x[:2].T
     return out
 
 
@@ -242,8 +262,14 @@ def stepwise(run: RunData, structure: str = "ED") -> np.ndarray:
 def output_error_deg(theta: Theta, run: RunData) -> float:
     """RMS difference [deg] between the angles measured in ``run`` and those Eq 2-65 with ``theta``
     predicts from the same inputs (free run from rest): how well Θ reproduces the arm's response."""
-    A_sim = simulate(theta, run.U[None, :-1], run.dt)[0]
-    return float(np.degrees(np.sqrt(np.mean((A_sim - run.A) ** 2))))
+    return output_errors_deg([theta], run)[0]
+
+
+def output_errors_deg(thetas: Sequence[Theta], run: RunData) -> list[float]:
+    """:func:`output_error_deg` of each Θ of ``thetas``, their free runs simulated together."""
+    A_sim = simulate(list(thetas), run.U[:-1], run.dt)
+    return [float(np.degrees(np.sqrt(np.mean((A_sim[i] - run.A) ** 2))))
+            for i in range(len(thetas))]
 
 
 def prediction_error(theta: Theta, run: RunData) -> float:

@@ -15,9 +15,12 @@ import dataclasses
 import json
 import sys
 import time
+from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+import can
 
 from hil.atomic import atomic_file, check_new_dir, finished_or_removed, partial_path, staged_dir
 from hil.cli.commands import help_of
@@ -272,15 +275,19 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     with staged_dir(out_dir, args.force) as tmp:
         log_path = str(tmp / output.LOG_NAME)  # candump in the folder, copied to --log after
         cfg, ch5 = chapter5_config(args, params, log_path)
+        # every frame the log gets, kept: the ASC copy and --log are written from them, not
+        # from the candump log read back
+        frames: list[can.Message] = []
+        cfg = dataclasses.replace(cfg, tap=_and_then(cfg.tap, frames.append))
         status = StatusLine(sys.stderr, enabled=not args.quiet)
         outcome = run_chapter5_session(cfg, ch5, status)
         meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,
                 "fdc_pole": ch5.experiment.fdc_pole}
         status.update(f"writing {out_dir}", 1.0, outcome.virtual_s, outcome.frames, force=True)
-        doc = output.write(tmp, outcome, meta, started)
+        doc = output.write(tmp, outcome, meta, started, frames)
         status.finish()
     if args.log_path:
-        output.convert_log(out_dir / output.LOG_NAME, Path(args.log_path), started)
+        output.write_log(frames, Path(args.log_path), started)
     if args.json_path:
         with atomic_file(args.json_path) as part:
             results.write(part, doc)
@@ -296,6 +303,18 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     print(f"{v:.1f} s of robot time in {w:.1f} s ({v / w:.1f}x real time); report: "
           f"{out_dir / 'report.md'}")
     return 0
+
+
+def _and_then(first: Callable[[can.Message], None] | None, then: Callable[[can.Message], None]
+              ) -> Callable[[can.Message], None]:
+    """One frame listener calling ``first`` (if any), then ``then``."""
+    if first is None:
+        return then
+
+    def both(msg: can.Message) -> None:
+        first(msg)
+        then(msg)
+    return both
 
 
 #: said on stderr by ``--job movements`` on the as-built robot in this process

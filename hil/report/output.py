@@ -6,6 +6,7 @@ it) and moved into place whole when everything is written, so ``--out`` is compl
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -53,15 +54,33 @@ def convert_log(src: Path, dst: Path, start: datetime | None = None) -> int:
     return n
 
 
+def write_log(frames: Sequence[can.Message], dst: Path, start: datetime | None = None) -> int:
+    """Write ``frames`` (as the session's CAN log listener received them) into a python-can log
+    chosen by extension (an ASC dated ``start``), complete or not at all; returns the count. The
+    same writers as :func:`convert_log` on the same frames, without reading a log back."""
+    with atomic_file(dst) as tmp:
+        writer = log_writer(str(tmp), start)
+        try:
+            for msg in frames:
+                writer.on_message_received(msg)
+        finally:
+            writer.stop()
+    return len(frames)
+
+
 def write(out_dir: Path, outcome: RunOutcome, meta: dict[str, Any],
-          start: datetime | None = None) -> dict[str, Any]:
+          start: datetime | None = None, frames: Sequence[can.Message] | None = None
+          ) -> dict[str, Any]:
     """results.json, the figures and report.md (the log is already there); returns the document.
     ``frames`` is the count of frames in the log when there is one (the shutdown's frames
-    included), else the rig's count. ``start``: the run's start, the ASC copy's date."""
+    included), else the rig's count. ``start``: the run's start, the ASC copy's date. ``frames``:
+    the frames the log holds, kept in memory by the run; the ASC copy is written from them
+    (otherwise from the log, read back)."""
     doc = results.build(outcome, meta)
     log = out_dir / LOG_NAME
     if log.exists():
-        doc["frames"] = convert_log(log, out_dir / ASC_NAME, start)
+        doc["frames"] = (convert_log(log, out_dir / ASC_NAME, start) if frames is None
+                         else write_log(frames, out_dir / ASC_NAME, start))
         doc["can_logs"] = [LOG_NAME, ASC_NAME]
     from hil.report import figures  # matplotlib: imported only by the runs that draw
 

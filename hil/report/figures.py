@@ -10,7 +10,10 @@ thousand points, under two per pixel column: all of them are drawn."""
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -161,23 +164,59 @@ def ij_search(path: Path, trials: Sequence[Trial], label: str = "") -> str:
     return _save(fig, path)
 
 
+#: The figures to draw, set just before the drawing processes fork (they inherit it; nothing is
+#: pickled but the index and the file name returned).
+_JOBS: list[Callable[[], str]] = []
+
+
+def _draw(i: int) -> str:
+    return _JOBS[i]()
+
+
+def workers() -> int:
+    """Processes that draw the figures at once: two where the machine has a second core free
+    (load average below cores - 1) and can fork (the figures are independent; matplotlib draws in
+    one thread), else one: on a busy machine a second process only adds the fork's cost. The
+    figures are the same either way."""
+    cores = os.cpu_count() or 1
+    if cores < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return 1
+    return 2 if os.getloadavg()[0] < cores - 1 else 1
+
+
+def _draw_all(jobs: list[Callable[[], str]]) -> list[str]:
+    """Run ``jobs`` (each draws and saves one figure, returning its file name), in order of
+    results, over :func:`workers` forked processes."""
+    global _JOBS
+    n = workers()
+    if n < 2 or len(jobs) < 2:
+        return [job() for job in jobs]
+    _JOBS = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(n) as pool:
+            return pool.map(_draw, range(len(jobs)), chunksize=1)
+    finally:
+        _JOBS = []
+
+
 def write_all(folder: Path, res: Chapter5Result, truth: Sequence[float] | None,
               label: str = "") -> dict[str, str]:
-    """Every figure, each naming its run (``label``); returns {key: file name}."""
-    out: dict[str, str] = {}
+    """Every figure, each naming its run (``label``); returns {key: file name}. The figures are
+    drawn by :func:`workers` processes at once (:func:`_draw_all`)."""
+    jobs: dict[str, Callable[[], str]] = {}
     names = {5000.0: "Fig 5.5", 6000.0: "Fig 5.6"}
     for n, run in enumerate(res.runs):
         fig = names.get(run.spec.level, f"run {n + 1}")
-        out[f"excitation_{n}"] = excitation(folder / f"fig5_{5 + min(n, 1)}_excitation_"
-                                            f"{run.spec.level:g}.png", run, fig, label)
+        jobs[f"excitation_{n}"] = partial(excitation, folder / f"fig5_{5 + min(n, 1)}_excitation_"
+                                          f"{run.spec.level:g}.png", run, fig, label)
     if res.stepwise:
-        out["stepwise"] = stepwise(folder / "fig5_7_stepwise.png", res, truth, label)
+        jobs["stepwise"] = partial(stepwise, folder / "fig5_7_stepwise.png", res, truth, label)
     by = {(r.name, r.scheme.split("-")[0]): r for r in res.movements}
     for k, name in enumerate(("I", "II", "III", "IV")):
         fdc, ij = by.get((name, "fdc")), by.get((name, "ij"))
         if fdc is not None and ij is not None:
-            out[f"movement_{name}"] = movement(folder / f"fig5_{8 + k}_movement_{name}.png", fdc, ij,
-                                               f"Fig 5.{8 + k}", label)
+            jobs[f"movement_{name}"] = partial(movement, folder / f"fig5_{8 + k}_movement_{name}.png",
+                                               fdc, ij, f"Fig 5.{8 + k}", label)
     if res.ij_trials:
-        out["ij_search"] = ij_search(folder / "ij_search.png", res.ij_trials, label)
-    return out
+        jobs["ij_search"] = partial(ij_search, folder / "ij_search.png", res.ij_trials, label)
+    return dict(zip(jobs, _draw_all(list(jobs.values()))))

@@ -139,3 +139,22 @@ def test_rig_counts_hard_stop_contacts() -> None:
     finally:
         for b in buses:
             b.shutdown()
+
+
+def test_output_errors_simulated_together_are_those_simulated_one_by_one() -> None:
+    """``output_errors_deg`` simulates several Θ in one batch: each value is exactly that of
+    ``output_error_deg`` for its Θ alone, and of the RMS of a free run of ``simulate`` with that
+    Θ alone (the per-run reference)."""
+    from master.identify_over_can import RunData, output_error_deg, output_errors_deg, simulate
+
+    dt = 0.01
+    U = square_inputs(5000.0, 120, dt, 0.25)
+    A = simulate(THETA_TABLE_3_3.scaled(1.7), U, dt)[0][:-1]
+    run = RunData(RUNS[0], 0.25, 30.0, dt, U, A)
+    thetas = [THETA_TABLE_3_3, THETA_TABLE_3_3.scaled(1.5), THETA_TABLE_3_3.scaled(2.0)]
+    together = output_errors_deg(thetas, run)
+    alone = [output_error_deg(th, run) for th in thetas]
+    by_hand = [float(np.degrees(np.sqrt(np.mean((simulate(th, U[None, :-1], dt)[0] - A) ** 2))))
+               for th in thetas]
+    assert together == alone == by_hand
+    assert together[0] > together[2] > 0  # the wrong Θ is farther off

@@ -151,3 +151,60 @@ def test_frame_count_is_the_logs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
     assert written["frames"] == 23 == len((tmp_path / output.LOG_NAME).read_text().splitlines())
     assert json.loads((tmp_path / "results.json").read_text())["frames"] == 23
     assert "23 frames" in (tmp_path / "report.md").read_text()
+
+
+def test_logs_written_from_the_frames_kept_equal_the_log_read_back(tmp_path: Path) -> None:
+    """The ASC copy and a --log copy written from the frames the run kept in memory
+    (``output.write_log``) are byte for byte what converting the candump log read back gives
+    (``output.convert_log``, the second method): frames Tx and Rx, 8-byte, empty, remote and
+    extended, at bit-time instants. (A remote frame's DLC is the one thing candump's text drops,
+    so read back it is 0: the remote frame here has DLC 0.)"""
+    from datetime import datetime
+
+    start = datetime(2026, 12, 21, 12, 0, 0)
+    frames = [can.Message(timestamp=(56 + 59 * i) / 1e6, arbitration_id=0x181 + i % 5,
+                          data=bytes(range(i % 9)), is_extended_id=False, is_rx=i % 3 != 0,
+                          channel=None)
+              for i in range(200)]
+    frames.append(can.Message(timestamp=0.02, arbitration_id=0x701, is_remote_frame=True, dlc=0,
+                              is_extended_id=False))
+    frames.append(can.Message(timestamp=0.03, arbitration_id=0x1ABCDE, is_extended_id=True,
+                              data=b"\x01\x02"))
+    log = tmp_path / "can.log"
+    with can.Logger(str(log)) as w:
+        for m in frames:
+            w.on_message_received(m)
+    for ext in (".asc", ".log"):
+        assert output.write_log(frames, tmp_path / f"mem{ext}", start) == len(frames)
+        assert output.convert_log(log, tmp_path / f"back{ext}", start) == len(frames)
+        assert (tmp_path / f"mem{ext}").read_bytes() == (tmp_path / f"back{ext}").read_bytes()
+    assert (tmp_path / "mem.log").read_bytes() == log.read_bytes()
+
+
+def test_figures_drawn_in_two_processes_are_those_drawn_in_one(tmp_path: Path,
+                                                                monkeypatch: pytest.MonkeyPatch
+                                                                ) -> None:
+    """``figures.write_all`` with two drawing processes gives the same files, byte for byte, under
+    the same keys and in the same order, as with one (the second method)."""
+    from hil.report import figures
+    from master.chapter5 import Chapter5Result
+    from master.experiment import MovementResult
+
+    t = [0.01 * k for k in range(50)]
+    res = Chapter5Result()
+    for name in ("I", "II"):
+        for scheme, s in (("fdc-pd", 1.0), ("ij", 3.0)):
+            res.movements.append(MovementResult(
+                name, scheme, 1.0, (0.1 * s, 0.2 * s), t,
+                [(0.01 * s * k, -0.02 * s * k) for k in range(50)], [0.1 * s * k for k in range(50)],
+                [(k * 1.0, -k * 0.5) for k in range(50)]))
+    drawn = {}
+    for n in (1, 2):
+        monkeypatch.setattr(figures, "workers", lambda n=n: n)
+        folder = tmp_path / f"w{n}"
+        folder.mkdir()
+        keys = figures.write_all(folder, res, None, "run x")
+        drawn[n] = (list(keys.items()), {p.name: p.read_bytes() for p in folder.iterdir()})
+    assert drawn[1][0] == drawn[2][0] == [("movement_I", "fig5_8_movement_I.png"),
+                                          ("movement_II", "fig5_9_movement_II.png")]
+    assert drawn[1][1] == drawn[2][1]

@@ -95,36 +95,39 @@ def simulate(theta: Theta | Sequence[Theta], U: np.ndarray, dt: float, substeps:
     t1, t2, t3, t4, t5 = (np.array(v) if len(thetas) > 1 else v[0]
                           for v in zip(*((th.t1, th.t2, th.t3, th.t4, th.t5) for th in thetas)))
     t13 = t1 * t3
-    Ut = np.ascontiguousarray(U.transpose(2, 1, 0))  # (2, n, batch): each input a contiguous row
-    x = np.zeros((4, b))  # A1, A2, W1, W2
+    # the two joints' equations side by side, as rows of (2, batch) arrays
+    t3_t1 = np.array([np.broadcast_to(t3, (b,)), np.broadcast_to(t1, (b,))])
+    t4_t5 = np.array([np.broadcast_to(t4, (b,)), np.broadcast_to(t5, (b,))])
+    plus_minus = np.array([[1.0], [-1.0]])  # r1 = u1 + ..., r2 = u2 - ... (exact: a sign)
+    Ut = np.ascontiguousarray(U.transpose(1, 2, 0))  # (n, 2, batch): each sample's inputs
+    x = np.zeros((4, b))  # rows A1, A2, W1, W2
     out = np.empty((b, n + 1, 2))
     out[:, 0] = 0.0
     h = dt / substeps
     half_h, sixth_h = 0.5 * h, h / 6
 
-    def f(x: np.ndarray, u0: np.ndarray, u1: np.ndarray) -> np.ndarray:
-        w1, w2 = x[2], x[3]
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """dx/dt of Eq 2-65: (W1, W2, acc1, acc2) with
+        r1 = u1 + Θ2 S W2² - Θ4 W1, r2 = u2 - Θ2 S W1² - Θ5 W2, m12 = Θ2 C, det = Θ1Θ3 - m12²,
+        acc1 = (Θ3 r1 - m12 r2)/det, acc2 = (Θ1 r2 - m12 r1)/det (S, C of A2 - A1)."""
+        w = x[2:]
         d = x[1] - x[0]
         C, S = np.cos(d), np.sin(d)
-        t2S = t2 * S
-        r1 = u0 + t2S * w2 ** 2 - t4 * w1
-        r2 = u1 - t2S * w1 ** 2 - t5 * w2
         m12 = t2 * C
         det = t13 - m12 * m12
+        r = (u + plus_minus * ((t2 * S) * (w * w)[::-1])) - t4_t5 * w  # rows r1, r2
         dx = np.empty_like(x)
-        dx[0] = w1
-        dx[1] = w2
-        dx[2] = (t3 * r1 - m12 * r2) / det
-        dx[3] = (t1 * r2 - m12 * r1) / det
+        dx[:2] = w
+        np.divide(t3_t1 * r - m12 * r[::-1], det, out=dx[2:])
         return dx
 
     for k in range(n):
-        u0, u1 = Ut[0, k], Ut[1, k]
+        u = Ut[k]
         for _ in range(substeps):
-            k1 = f(x, u0, u1)
-            k2 = f(x + half_h * k1, u0, u1)
-            k3 = f(x + half_h * k2, u0, u1)
-            k4 = f(x + h * k3, u0, u1)
+            k1 = f(x, u)
+            k2 = f(x + half_h * k1, u)
+            k3 = f(x + half_h * k2, u)
+            k4 = f(x + h * k3, u)
             x = x + sixth_h * (k1 + 2 * k2 + 2 * k3 + k4)
         out[:, k + 1] = x[:2].T
     return out

@@ -208,3 +208,38 @@ def test_figures_drawn_in_two_processes_are_those_drawn_in_one(tmp_path: Path,
     assert drawn[1][0] == drawn[2][0] == [("movement_I", "fig5_8_movement_I.png"),
                                           ("movement_II", "fig5_9_movement_II.png")]
     assert drawn[1][1] == drawn[2][1]
+
+
+def test_figures_drawn_into_one_figure_in_turn_are_those_drawn_afresh(tmp_path: Path) -> None:
+    """``figures.movements`` and ``figures.excitations`` draw each figure into the one before
+    (its axes, ticks and legends kept); every file is byte for byte the one ``movement`` /
+    ``excitation`` draws in a new figure (the second method), for data of different lengths
+    and ranges."""
+    import numpy as np
+
+    from hil.report import figures
+    from master.experiment import MovementResult
+    from master.identify_over_can import RUNS, RunData, square_inputs
+
+    def mv(name: str, scheme: str, n: int, s: float) -> MovementResult:
+        t = [0.01 * k for k in range(n)]
+        return MovementResult(name, scheme, 1.0, (0.1 * s, 0.2 * s), t,
+                              [(0.01 * s * k, -0.02 * s * k * k / n) for k in range(n)],
+                              [0.1 * s * k for k in range(n)], [(k * s, -k * 0.5) for k in range(n)])
+
+    items = [(tmp_path / f"turn_{k}.png", mv("I", "fdc-pd", n, s), mv("I", "ij", n, 3 * s), f"F{k}")
+             for k, (n, s) in enumerate(((50, 1.0), (90, 7.0), (30, 0.02)))]
+    assert figures.movements(items, "run x") == [p.name for p, *_ in items]
+    for path, fdc, ij, name in items:
+        figures.movement(tmp_path / "fresh.png", fdc, ij, name, "run x")
+        assert path.read_bytes() == (tmp_path / "fresh.png").read_bytes()
+    dt = 0.01
+    runs = []
+    for k, (spec, amp) in enumerate(zip(RUNS, (0.3, 1.1))):
+        U = square_inputs(spec.level, spec.samples, dt, 0.25)
+        A = amp * np.cumsum(np.cumsum(U, axis=0), axis=0) * 1e-7
+        runs.append((tmp_path / f"exc_{k}.png", RunData(spec, 0.25, 30.0, dt, U, A), f"Fig {k}"))
+    assert figures.excitations(runs, "run x") == [p.name for p, *_ in runs]
+    for path, run, name in runs:
+        figures.excitation(tmp_path / "fresh.png", run, name, "run x")
+        assert path.read_bytes() == (tmp_path / "fresh.png").read_bytes()

@@ -7,8 +7,8 @@ and the as-built robot (inductance and Coulomb friction on), it reports the medi
 ``--repeats`` runs of:
 
 * µs per 12 kHz step (one PWM hold interval of 83 µs) and per 16-slice cycle (8 intervals), for
-  the reference path (``Plant.step_reference``), the fast path in pure Python and compiled (numba,
-  where installed), one ``step`` per interval and one ``step_many`` per cycle;
+  the plant's kernel (hil/plant/equations.py) in pure Python and compiled (numba, where
+  installed), one ``step`` per interval and one ``step_many`` per cycle;
 * the plant alone as a multiple of real time (one cycle is 667 µs of robot time);
 * a prototype of a cycle-batched rig loop (two firmwares, no buses): the plant stepped once per
   16-slice cycle with ``step_many`` and the resolver served from the recorded positions, against
@@ -30,7 +30,7 @@ import numpy as np
 from hil.physical import RigParams
 from hil.plant import Plant
 from hil.plant.drive import INTERVAL_S, INTERVALS_PER_CYCLE
-from hil.plant.fast import jit_available
+from hil.plant.equations import jit_available
 from hil.plant.model import Duties
 
 CYCLE_S = INTERVALS_PER_CYCLE * INTERVAL_S
@@ -68,13 +68,6 @@ def bench_paths(p: RigParams, cycles: int, repeats: int) -> dict[str, tuple[floa
                     method(INTERVAL_S, a, b)
         return run
 
-    ref = Plant(p, jit=False)
-    few = max(1, cycles // 10)
-    seqs_all = seqs
-    seqs = seqs_all[:few]
-    us = median_us(per_step(ref, ref.step_reference), few * INTERVALS_PER_CYCLE, repeats)
-    out["reference (step_reference)"] = (us, us * INTERVALS_PER_CYCLE)
-    seqs = seqs_all
     for name, jit in variants:
         plant = Plant(p, jit=jit)
         plant.step(INTERVAL_S, None, None)  # compile / load outside the timing

@@ -8,12 +8,12 @@ which does what the rig's tick loop does, tick by tick:
 
 * each axis's slice (``axis_fw.quiet_cycle.run_slice``), axis 0 first; a read slice reads the
   angle after the PWM interval before it, with the resolver's noise block and index
-  (``Resolver.read``);
-* the plant's PWM intervals with the plant's own compiled RK4 kernel (``hil.plant.fast``): at the
+  (``resolver.reading``, as ``Resolver.read``);
+* the plant's PWM intervals with the plant's own compiled RK4 kernel (``hil.plant.equations``): at the
   first even slice of a cycle in the run, every interval of the cycle that ends in the run at
   once (their duties are the front buffer's, fixed until the next slice 0), each added to the
   plant time;
-* at a cycle's end, the hard-stop contacts (``Rig._check_stops``).
+* at a cycle's end, the hard-stop contacts (``equations.stop_engaged``, as ``Rig._check_stops``).
 
 It stops before a slice that needs a fresh noise block or that :func:`~axis_fw.quiet_cycle.refuses`,
 at the firmwares' tasks and timers (``quiet_limit``), after a cycle that set Dangerflag (Safety
@@ -26,15 +26,14 @@ run goes on. The result is the tick loop's, bit for bit (``tests/test_quiet_run.
 
 from __future__ import annotations
 
-import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from axis_fw import quiet_cycle as qc
 from axis_fw.compiled import njit, njit_inline
-from hil.plant.fast import INDUCTIVE_JIT, STATIC_JIT
-from hil.plant.resolver import COUNTS_PER_RAD
+from hil.plant.equations import INDUCTIVE_JIT, STATIC_JIT, stop_engaged
+from hil.plant.resolver import reading
 from protocol.timing import TICK_S
 
 if TYPE_CHECKING:
@@ -49,7 +48,7 @@ MIN_SLICES: int = 6
 @njit_inline
 def _duties(fi: Any, smpv: Any, j0: int, j1: int, seq: Any) -> None:
     """The duties [0..1] the board shows in PWM intervals ``j0 .. j1 - 1`` of this cycle (the SMPV
-    sets of the front buffer), or the stage off (``fast.OFF``)."""
+    sets of the front buffer), or the stage off (``equations.OFF``)."""
     for j in range(j0, j1):
         o = 3 * (j - j0)
         if fi[qc.OUTPUTS]:
@@ -64,11 +63,11 @@ def _duties(fi: Any, smpv: Any, j0: int, j1: int, seq: Any) -> None:
 @njit_inline
 def _reading(x_rad: float, noise: Any, ni: Any, amp: Any, a: int) -> int:
     """``Resolver.read`` of axis ``a`` at ``x_rad`` [counts], with its noise block and index."""
-    reading = int(math.floor(x_rad * COUNTS_PER_RAD + 0.5))
+    n = 0
     if amp[a]:
-        reading += noise[ni[a]]
+        n = noise[ni[a]]
         ni[a] += 1
-    return reading
+    return reading(x_rad, n)
 
 
 @njit_inline
@@ -144,8 +143,7 @@ def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi
         done += 1
         if s == 15:  # the cycle's end: hard stops (Rig._check_stops), Dangerflag
             a1 = x[0]
-            a2 = x[1]
-            inside = a1 < stops[0] or a1 > stops[1] or a2 - a1 < stops[2] or a2 - a1 > stops[3]
+            inside = stop_engaged(a1, x[1] - a1, stops[0], stops[1], stops[2], stops[3])
             if inside and not io[3]:
                 io[2] += 1
             io[3] = 1 if inside else 0

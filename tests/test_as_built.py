@@ -71,7 +71,7 @@ def identify(p: RigParams, seconds: float, coulomb_regressors: bool,
         d1 = ideal_duties(m1, s.A1, U1, kappa)
         d2 = ideal_duties(m2, s.A2, U2, kappa)
         if k % 6 == 0:  # a 2 kHz sample of the exact state
-            x = [s.A1, s.A2, s.W1, s.W2, s.ia1, s.ib1, s.ia2, s.ib2, 0.0, 0.0, 0.0, 0.0]
+            x = [float(v) for v in s.x[:8]] + [0.0, 0.0, 0.0, 0.0]
             acc1, acc2 = plant._deriv(x, d1, d2)[2:4]
             C, S = np.cos(s.A2 - s.A1), np.sin(s.A2 - s.A1)
             r1 = [acc1, C * acc2 - S * s.W2**2, 0.0, s.W1, 0.0]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,9 +10,11 @@ import pytest
 
 from hil.physical import RigParams, lumped_theta
 from hil.plant import Plant
+from hil.plant import equations as eq
 from hil.plant.motor import Motor
 from master.identifiers import Samples, md
 from master.models import THETA_TABLE_3_3, Theta, inverse_sc
+from tests.plant_oracle import PerPhasePlant
 
 TABLE_3_3 = THETA_TABLE_3_3.as_array()
 
@@ -38,15 +41,22 @@ def ideal_duties(motor: Motor, A: float, u_counts: float, kappa: float) -> tuple
 
 
 def test_ideal_commutation_motor_is_eq_2_62() -> None:
-    """T = Ch U - bh Ȧ (Eq 2-62) for the three-phase motor driven ideally."""
-    p = RigParams()
-    mot = Motor(p.motor, 0.7)
+    """T = Ch U - bh Ȧ (Eq 2-62) for the three-phase motor driven ideally: the plant's motor
+    equations (hil/plant/equations.py, Clarke sums) and the per-phase model of the tests."""
+    p = dataclasses.replace(RigParams(), rotor_alignment_rad=(0.7, -1.1))
+    plant, oracle = Plant(p), PerPhasePlant(p)
+    k = plant._k
+    mot = plant.motors[0]
     rng = np.random.default_rng(1)
     for _ in range(200):
         A, W, U = rng.uniform(-3, 3), rng.uniform(-5, 5), rng.uniform(-26000, 26000)
-        T, *_ = mot.static(A, W, ideal_duties(mot, A, U, p.motor.kappa))
+        d = ideal_duties(mot, A, U, p.motor.kappa)
+        on, ga, gb, _ = eq.drive(d, 0, k[24], k[25])
+        T, _ = eq.static_motor(ga, gb, on * k[26], mot.theta_e(A), W)
         ref = p.motor.Ch * U - p.motor.bh * W
         assert T == pytest.approx(ref, rel=1e-9, abs=1e-9)
+        T_phases = oracle.motor(0, A, W, 0.0, 0.0, d)[0]
+        assert T_phases == pytest.approx(ref, rel=1e-9, abs=1e-9)
 
 
 def test_ideal_commutation_plant_equals_eq_2_65() -> None:

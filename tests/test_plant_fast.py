@@ -1,9 +1,9 @@
 """The plant's fast path against its reference path, and the batched API.
 
-The reference is :meth:`Plant.step_reference`: generic RK4 over ``Plant._deriv``, which evaluates the
-motor per phase (hil/plant/motor.py) and the arm through hil/plant/arm.py. The fast path
-(hil/plant/fast.py) evaluates the same equations in closed form (Clarke sums), so the two agree to
-rounding; the tolerances below are far below a resolver count (2π/65536 = 9.6e-5 rad).
+The reference is tests/plant_oracle.py: generic RK4 over a per-phase model of the same physics. The
+plant's kernel (hil/plant/equations.py) evaluates the same equations in closed form (Clarke sums),
+so the two agree to rounding; the tolerances below are far below a resolver count
+(2π/65536 = 9.6e-5 rad).
 """
 
 from __future__ import annotations
@@ -15,9 +15,11 @@ import numpy as np
 import pytest
 
 from hil.physical import RigParams
-from hil.plant import Plant, fast
+from hil.plant import Plant
+from hil.plant import equations as fast
 from hil.plant.drive import INTERVAL_S
 from hil.plant.model import Duties
+from tests.plant_oracle import PerPhasePlant
 
 #: Fast vs reference after 1 s of 12 kHz steps: positions [rad], velocities [rad/s], energies [J].
 POS_TOL_RAD = 1e-9
@@ -66,11 +68,11 @@ def test_fast_path_matches_reference_over_one_second(case: str) -> None:
     d1 = biased_random_duties(rng, n, 1.0)
     d2 = biased_random_duties(rng, n, 1.0)
     duts = [Plant(p, jit=False)] + ([Plant(p, jit=True)] if fast.jit_available() else [])
-    ref = Plant(p)
+    ref = PerPhasePlant(p)
     for a, b in zip(d1, d2):
         for dut in duts:
             dut.step(INTERVAL_S, a, b)
-        ref.step_reference(INTERVAL_S, a, b)
+        ref.step(INTERVAL_S, a, b)
     r = ref.state
     assert abs(r.A1) + abs(r.A2) > 0.5, "the run should move the arm"
     for dut in duts:

@@ -1,5 +1,5 @@
-"""The plant's hot path (the closed-form kernels of hil/plant/fast.py behind ``Plant.step``) against
-the generic per-phase derivative (``Plant._deriv``, through ``Plant.step_reference``), state by state."""
+"""The plant's kernel (hil/plant/equations.py behind ``Plant.step``) against the independent
+per-phase model (tests/plant_oracle.py), state by state."""
 
 from __future__ import annotations
 
@@ -10,15 +10,16 @@ import pytest
 
 from hil.physical import RigParams
 from hil.plant import Plant
+from tests.plant_oracle import PerPhasePlant
 
 
 @pytest.mark.parametrize("off", [None, 0, 1])
 def test_hot_path_equals_the_generic_derivative(off: int | None) -> None:
     """2000 random states (some past the hard stops) and duties, either stage possibly off: one
-    hot-path step of 1 us from each state equals one RK4 step of the generic derivative, in angle,
+    hot-path step of 1 us from each state equals one RK4 step of the per-phase model, in angle,
     velocity and the four energies, to 1e-9 relative (plus 1e-12 absolute)."""
     p = RigParams(inductance=False, resolver_noise_bits=0)
-    fast, ref = Plant(p), Plant(p)
+    fast, ref = Plant(p), PerPhasePlant(p)
     rng = np.random.default_rng(11)
     worst = 0.0
     h = 1e-6
@@ -33,7 +34,7 @@ def test_hot_path_equals_the_generic_derivative(off: int | None) -> None:
             s.A1, s.A2, s.W1, s.W2 = float(A[0]), float(A[1]), float(W[0]), float(W[1])
             s.E_in = s.E_cu = s.E_fric = s.E_stop = 0.0
         fast.step(h, d[0], d[1])  # type: ignore[arg-type]
-        ref.step_reference(h, d[0], d[1])  # type: ignore[arg-type]
+        ref.step(h, d[0], d[1])  # type: ignore[arg-type]
         for name in ("A1", "A2", "W1", "W2", "E_in", "E_cu", "E_fric", "E_stop"):
             g, w = getattr(fast.state, name), getattr(ref.state, name)
             assert math.isfinite(g)

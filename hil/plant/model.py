@@ -4,18 +4,13 @@ The rig holds the PWM duties constant between firmware writes (every two MSRC ti
 :meth:`Plant.step` over each such interval. Energy flows are integrated alongside the state so the
 balance  E_in = ΔKE + ΔE_L + E_copper + E_friction + E_stops  can be checked.
 
-Two ways to advance the plant, both classical RK4 over each constant-duty interval:
-
-* :meth:`Plant.step` / :meth:`Plant.step_many`: the fast path (hil/plant/fast.py), one call per
-  interval or per run of intervals (e.g. the eight PWM hold intervals of a 16-slice cycle).
-* :meth:`Plant.step_reference`: the generic path through :meth:`Plant._deriv` (the motor and arm
-  classes, per phase); the fast path is tested against it (tests/test_plant_fast.py).
-
-The fast path runs compiled by numba (a dependency), or as plain Python with ``jit=False`` or
-HIL_PLANT_JIT=0 in the environment (the same source: the compiled kernels' reference). Both give
-the reference path's result to rounding: positions within 1e-9 rad after 1 s of random 12 kHz
-duties (tests/test_plant_fast.py; measured about 1e-15 rad). ``step_many`` is bit-identical to
-the same number of ``step`` calls.
+The equations and the RK4 kernel are written once, in hil/plant/equations.py: :meth:`Plant.step`
+and :meth:`Plant.step_many` run that kernel, compiled by numba (a dependency), or as plain Python
+with ``jit=False`` or HIL_PLANT_JIT=0 in the environment (the same functions); :meth:`Plant._deriv`
+evaluates the same derivative at one state. ``step_many`` is bit-identical to the same number of
+``step`` calls. The independent check is a per-phase model of the same physics written for the
+tests (tests/plant_oracle.py): the kernel gives its result to rounding, positions within 1e-9 rad
+after 1 s of random 12 kHz duties (tests/test_plant_fast.py).
 
 Batching in the rig. Within a 16-slice cycle the firmware's duties are fixed when slice 0 swaps
 the SMPV buffers (axis_fw: Actuation writes set k = slice/2 of the front buffer), unless a fault,
@@ -37,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from hil.physical import RigParams
-from hil.plant import fast
+from hil.plant import equations as eq
 from hil.plant.arm import Arm
 from hil.plant.motor import Motor
 from hil.plant.resolver import Resolver
@@ -47,7 +42,7 @@ _R3 = math.sqrt(3.0) / 2.0
 OFF_TAU_S: float = 1e-4
 
 Duties = tuple[float, float, float] | None
-_OFF = fast.OFF
+_OFF = eq.OFF
 _chain = chain.from_iterable
 
 
@@ -60,6 +55,26 @@ def _slot(i: int, doc: str) -> Any:
 
     def put(self: PlantState, v: float) -> None:
         self.x[i] = v
+
+    return property(get, put, doc=doc)
+
+
+def _phase(x: Any, j: int) -> tuple[float, float]:
+    """Phase a and b currents [A] of the Clarke sums x[j], x[j+1] (phase c carries -ia - ib)."""
+    ia = float(x[j]) / 1.5
+    return ia, 0.5 * (float(x[j + 1]) / _R3 - ia)
+
+
+def _current(j: int, which: int, doc: str) -> Any:
+    """A phase current (0: a, 1: b) of the motor whose Clarke sums are x[j], x[j+1]."""
+    def get(self: PlantState) -> float:
+        return _phase(self.x, j)[which]
+
+    def put(self: PlantState, v: float) -> None:
+        ab = list(_phase(self.x, j))
+        ab[which] = v
+        self.x[j] = 1.5 * ab[0]
+        self.x[j + 1] = _R3 * (ab[0] + 2.0 * ab[1])
 
     return property(get, put, doc=doc)
 
@@ -91,49 +106,10 @@ class PlantState:
     E_fric = _slot(10, "joint friction loss, viscous and Coulomb [J]")
     E_stop = _slot(11, "energy absorbed by the hard stops [J]")
 
-    def _phase(self, j: int) -> tuple[float, float]:
-        ia = float(self.x[j]) / 1.5
-        return ia, 0.5 * (float(self.x[j + 1]) / _R3 - ia)
-
-    def _set_phase(self, j: int, ia: float, ib: float) -> None:
-        self.x[j] = 1.5 * ia
-        self.x[j + 1] = _R3 * (ia + 2.0 * ib)
-
-    @property
-    def ia1(self) -> float:
-        """Motor 1 phase a current [A] (inductance only; phase c carries -ia - ib)."""
-        return self._phase(4)[0]
-
-    @ia1.setter
-    def ia1(self, v: float) -> None:
-        self._set_phase(4, v, self.ib1)
-
-    @property
-    def ib1(self) -> float:
-        """Motor 1 phase b current [A]."""
-        return self._phase(4)[1]
-
-    @ib1.setter
-    def ib1(self, v: float) -> None:
-        self._set_phase(4, self.ia1, v)
-
-    @property
-    def ia2(self) -> float:
-        """Motor 2 phase a current [A]."""
-        return self._phase(6)[0]
-
-    @ia2.setter
-    def ia2(self, v: float) -> None:
-        self._set_phase(6, v, self.ib2)
-
-    @property
-    def ib2(self) -> float:
-        """Motor 2 phase b current [A]."""
-        return self._phase(6)[1]
-
-    @ib2.setter
-    def ib2(self, v: float) -> None:
-        self._set_phase(6, self.ia2, v)
+    ia1 = _current(4, 0, "motor 1 phase a current [A] (inductance only; phase c carries -ia - ib)")
+    ib1 = _current(4, 1, "motor 1 phase b current [A]")
+    ia2 = _current(6, 0, "motor 2 phase a current [A]")
+    ib2 = _current(6, 1, "motor 2 phase b current [A]")
 
     def copy(self) -> PlantState:
         c = PlantState(t_s=self.t_s)
@@ -201,48 +177,29 @@ class Plant:
         """Go back to a :meth:`snapshot` (the resolver noise stream is not rewound)."""
         self.state = state.copy()
 
-    # ------------------------------------------------------------------ reference path
-    def _deriv(self, x: list[float], d1: Duties, d2: Duties) -> list[float]:
-        A1, A2, W1, W2, ia1, ib1, ia2, ib2 = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
-        m1, m2 = self.motors
-        if self.inductance:
-            T1, p1, c1, dia1, dib1 = m1.dynamic(A1, W1, ia1, ib1, d1)
-            T2, p2, c2, dia2, dib2 = m2.dynamic(A2, W2, ia2, ib2, d2)
-        else:
-            T1, p1, c1, _, _ = m1.static(A1, W1, d1)
-            T2, p2, c2, _, _ = m2.static(A2, W2, d2)
-            dia1 = dib1 = dia2 = dib2 = 0.0
-        arm = self.arm
-        s1, s2 = arm.stop_torques(A1, A2, W1, W2)
-        acc1, acc2 = arm.accelerations(A1, A2, W1, W2, T1, T2)
-        return [W1, W2, acc1, acc2, dia1, dib1, dia2, dib2, p1 + p2, c1 + c2,
-                arm.friction_power(W1, W2), -(s1 * W1 + s2 * W2)]
-
-    def step_reference(self, dt_s: float, duties1: Duties, duties2: Duties) -> None:
-        """Advance by ``dt_s`` [s] with the duties held: generic RK4 over :meth:`_deriv` (per-phase
-        motor model, with or without inductance). Slow; the reference for the fast path."""
-        s = self.state
-        x = [s.A1, s.A2, s.W1, s.W2, s.ia1, s.ib1, s.ia2, s.ib2, s.E_in, s.E_cu, s.E_fric, s.E_stop]
-        f = self._deriv
-        h = dt_s
-        k1 = f(x, duties1, duties2)
-        x2 = [a + 0.5 * h * b for a, b in zip(x, k1)]
-        k2 = f(x2, duties1, duties2)
-        x3 = [a + 0.5 * h * b for a, b in zip(x, k2)]
-        k3 = f(x3, duties1, duties2)
-        x4 = [a + h * b for a, b in zip(x, k3)]
-        k4 = f(x4, duties1, duties2)
-        y = [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(x, k1, k2, k3, k4)]
-        (s.A1, s.A2, s.W1, s.W2, s.ia1, s.ib1, s.ia2, s.ib2,
-         s.E_in, s.E_cu, s.E_fric, s.E_stop) = y
-        s.t_s += h
+    # ------------------------------------------------------------------ one state's derivative
+    def _deriv(self, x: Sequence[float], d1: Duties, d2: Duties) -> list[float]:
+        """d/dt of the state vector ``x`` (:class:`PlantState`'s layout, the currents as Clarke
+        sums) with the duties held: the kernel's derivative (``equations.rates``). With a stage
+        off its currents' derivative is 0 here: the kernel decays them per interval."""
+        k = self._k
+        ind = self.inductance
+        Vs, g = k[24], k[28] if ind else k[25]
+        on1, g1a, g1b, v1sq = eq.drive(d1 or _OFF, 0, Vs, g)
+        on2, g2a, g2b, v2sq = eq.drive(d2 or _OFF, 0, Vs, g)
+        acc1, acc2, d1a, d1b, d2a, d2b, e1, e2, fr, sp = eq.rates(
+            ind, x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], on1, g1a, g1b, on2, g2a, g2b, k,
+            k[15] != 0.0 or k[16] != 0.0)
+        if not ind:
+            e1, e2 = eq.static_ledger(k[27] * v1sq + k[27] * v2sq, k[18], 1.0, 1.0, e1, e2)
+        return [x[2], x[3], acc1, acc2, d1a, d1b, d2a, d2b, e1, e2, fr, sp]
 
     # ------------------------------------------------------------------ fast path
     def _init_fast(self, jit: bool | None) -> None:
         p, arm = self.params, self.arm
         m1, m2 = self.motors
         R, L, kt, ke = m1.R, m1.L, m1.kt, m1.ke
-        #: constants of the kernels in hil/plant/fast.py, by index
+        #: constants of the kernel in hil/plant/equations.py, by index
         self._k: tuple[float, ...] = (
             float(m1.pp), m1.align, float(m2.pp), m2.align,  # 0-3
             arm.M11, arm.M22, arm.P2, arm.P4, arm.P5,  # 4-8
@@ -253,7 +210,7 @@ class Plant:
             m1.Vs, kt / R, 1.5 * kt * ke / R, 1.0 / R, 1.0 / L,  # 24-28
         )
         self._decay: dict[float, float] = {}
-        self._py_kernel: fast.Kernel = fast.inductive_kernel if self.inductance else fast.static_kernel
+        self._py_kernel: eq.Kernel = eq.inductive_kernel if self.inductance else eq.static_kernel
         self._jit_kernel = _jit_kernels()[1 if self.inductance else 0] if jit is not False else None
         if jit and self._jit_kernel is None:
             raise ValueError("jit=True needs HIL_PLANT_JIT unset (or 1)")
@@ -318,8 +275,8 @@ class Plant:
         return [(p[2 * j], p[2 * j + 1]) for j in record]
 
 
-def _jit_kernels() -> list[fast.Kernel | None]:
+def _jit_kernels() -> list[eq.Kernel | None]:
     """The compiled (static, inductive) kernels; [None, None] with HIL_PLANT_JIT=0."""
-    if not fast.jit_available():
+    if not eq.jit_available():
         return [None, None]
-    return [fast.STATIC_JIT, fast.INDUCTIVE_JIT]
+    return [eq.STATIC_JIT, eq.INDUCTIVE_JIT]

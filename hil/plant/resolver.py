@@ -6,10 +6,19 @@ import math
 
 import numpy as np
 
+from hil.plant.equations import shared
+
 COUNTS_PER_TURN: int = 65536
 #: Counts per radian of shaft angle.
 COUNTS_PER_RAD: float = COUNTS_PER_TURN / (2 * math.pi)
 _BLOCK = 8192
+
+
+@shared
+def reading(angle_rad: float, noise_counts: int) -> int:
+    """The RDC's 16-bit word [counts] at shaft angle ``angle_rad``: rounded to the nearest count,
+    plus ``noise_counts``, wrapped to 0..65535 (one turn)."""
+    return (int(math.floor(angle_rad * COUNTS_PER_RAD + 0.5)) + noise_counts) & 0xFFFF
 
 
 class Resolver:
@@ -27,13 +36,14 @@ class Resolver:
         self._i = 0
 
     def read(self, angle_rad: float) -> int:
-        counts = int(math.floor(angle_rad * COUNTS_PER_RAD + 0.5))
+        """One reading [counts] at ``angle_rad`` (:func:`reading`, with the next noise value)."""
+        noise = 0
         if self.amplitude:
             if self._i >= len(self._noise):
                 a = self.amplitude
                 self.noise_block = self._rng.integers(-a, a + 1, size=_BLOCK)
                 self._noise = self.noise_block.tolist()
                 self._i = 0
-            counts += self._noise[self._i]
+            noise = self._noise[self._i]
             self._i += 1
-        return counts & 0xFFFF
+        return reading(angle_rad, noise)

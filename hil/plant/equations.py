@@ -207,18 +207,8 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
     ``seq1``, ``seq2`` the duties of motor 1 and 2 (:data:`SEQ_STRIDE` per interval, :data:`OFF`
     for a stage that is off); over an interval with a stage off its currents decay by ``foff``.
     ``pos[2j], pos[2j+1]`` get A1, A2 at the end of interval j."""
-    A1 = x[0]
-    A2 = x[1]
-    W1 = x[2]
-    W2 = x[3]
-    I1a = x[4]
-    I1b = x[5]
-    I2a = x[6]
-    I2b = x[7]
-    Ein = x[8]
-    Ecu = x[9]
-    Efr = x[10]
-    Est = x[11]
+    A1, A2, W1, W2, I1a, I1b, I2a, I2b = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
+    Ein, Ecu, Efr, Est = x[8], x[9], x[10], x[11]
     Vs = k[24]
     g = k[28] if inductive else k[25]
     iR = k[27]
@@ -229,26 +219,8 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
         o = SEQ_STRIDE * j
         on1, g1a, g1b, v1sq = drive(seq1, o, Vs, g)
         on2, g2a, g2b, v2sq = drive(seq2, o, Vs, g)
-        a1 = A1
-        a2 = A2
-        w1 = W1
-        w2 = W2
-        i1a = I1a
-        i1b = I1b
-        i2a = I2a
-        i2b = I2b
-        sA1 = 0.0
-        sA2 = 0.0
-        sW1 = 0.0
-        sW2 = 0.0
-        s1a = 0.0
-        s1b = 0.0
-        s2a = 0.0
-        s2b = 0.0
-        sE1 = 0.0
-        sE2 = 0.0
-        sF = 0.0
-        sS = 0.0
+        a1, a2, w1, w2, i1a, i1b, i2a, i2b = A1, A2, W1, W2, I1a, I1b, I2a, I2b
+        sA1 = sA2 = sW1 = sW2 = s1a = s1b = s2a = s2b = sE1 = sE2 = sF = sS = 0.0
         for st in range(4):
             acc1, acc2, d1a, d1b, d2a, d2b, e1, e2, fr, sp = rates(
                 inductive, a1, a2, w1, w2, i1a, i1b, i2a, i2b, on1, g1a, g1b, on2, g2a, g2b, k, coul)
@@ -296,19 +268,10 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
         Est += h6 * sS
         pos[2 * j] = A1
         pos[2 * j + 1] = A2
-    x[0] = A1
-    x[1] = A2
-    x[2] = W1
-    x[3] = W2
+    x[0], x[1], x[2], x[3] = A1, A2, W1, W2
     if inductive:
-        x[4] = I1a
-        x[5] = I1b
-        x[6] = I2a
-        x[7] = I2b
-    x[8] = Ein
-    x[9] = Ecu
-    x[10] = Efr
-    x[11] = Est
+        x[4], x[5], x[6], x[7] = I1a, I1b, I2a, I2b
+    x[8], x[9], x[10], x[11] = Ein, Ecu, Efr, Est
 
 
 def static_kernel(x: MutableSequence[float], k: Sequence[float], seq1: Sequence[float],

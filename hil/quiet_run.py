@@ -32,7 +32,7 @@ import numpy as np
 
 from axis_fw import quiet_cycle as qc
 from axis_fw.compiled import njit, njit_inline
-from hil.plant.equations import INDUCTIVE_JIT, STATIC_JIT, stop_engaged
+from hil.plant.equations import INDUCTIVE_JIT, STATIC_JIT, contact_begins, stop_engaged
 from hil.plant.resolver import reading
 from protocol.timing import TICK_S
 
@@ -144,7 +144,7 @@ def _slices(n_max: int, inductive: bool, x: Any, k: Any, foff: float, t: Any, fi
         if s == 15:  # the cycle's end: hard stops (Rig._check_stops), Dangerflag
             a1 = x[0]
             inside = stop_engaged(a1, x[1] - a1, stops[0], stops[1], stops[2], stops[3])
-            if inside and not io[3]:
+            if contact_begins(inside, io[3] != 0):
                 io[2] += 1
             io[3] = 1 if inside else 0
             if fi0[qc.DANGER] or fi1[qc.DANGER]:

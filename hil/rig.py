@@ -26,7 +26,7 @@ from axis_fw.firmware import AxisFirmware
 from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS, GenericAxisFirmware
 from hil.physical import RigParams
 from hil.plant import Plant
-from hil.plant.equations import stop_engaged
+from hil.plant.equations import contact_begins, stop_engaged
 from hil.quiet_run import run_quiet
 from protocol.dictionary import PROFILES
 from protocol.timegrant import TIME_GRANT_IDS
@@ -255,11 +255,12 @@ class Rig:
             self._on_wake(self.now)
 
     def _check_stops(self) -> None:
-        """Count a new hard-stop contact at a cycle's end (``equations.stop_engaged``)."""
+        """Count a new hard-stop contact at a cycle's end (``equations.stop_engaged``,
+        ``equations.contact_begins``)."""
         x = self.plant.state.x
         a1 = x[0]
         inside = stop_engaged(a1, x[1] - a1, *self._stops)
-        if inside and not self._in_stop:
+        if contact_begins(inside, self._in_stop):
             self.hard_stop_contacts += 1
         self._in_stop = inside
 

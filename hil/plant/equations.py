@@ -69,6 +69,13 @@ def stop_engaged(A1_rad: float, q2_rad: float, lo1_rad: float, hi1_rad: float, l
 
 
 @shared
+def contact_begins(inside: bool, was_inside: bool) -> bool:
+    """Whether a check of :func:`stop_engaged` counts a new hard-stop contact: when one begins,
+    not at every check while it lasts."""
+    return inside and not was_inside
+
+
+@shared
 def stop_torque(q_rad: float, w_rad_s: float, lo_rad: float, hi_rad: float, ks: float,
                 cs: float) -> float:
     """Generalised torque [N m] of one hard stop on the angle ``q``: a stiff spring ``ks`` [N m/rad]
@@ -198,6 +205,16 @@ def rates(inductive: bool, a1: float, a2: float, w1: float, w2: float, i1a: floa
 
 
 @shared
+def constants(k: Any) -> tuple[float, ...]:
+    """``k`` (``Plant._init_fast``'s 29 constants) as a tuple: in the compiled kernel, values held
+    in registers rather than loads from memory that a call to ``tanh`` in the loop would force to
+    be repeated."""
+    return (k[0], k[1], k[2], k[3], k[4], k[5], k[6], k[7], k[8], k[9], k[10], k[11], k[12], k[13],
+            k[14], k[15], k[16], k[17], k[18], k[19], k[20], k[21], k[22], k[23], k[24], k[25],
+            k[26], k[27], k[28])
+
+
+@shared
 def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float, foff: float,
         pos: Any) -> None:
     """Classical RK4 over ``n`` intervals of ``h`` [s], each with its duties held.
@@ -209,10 +226,11 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
     ``pos[2j], pos[2j+1]`` get A1, A2 at the end of interval j."""
     A1, A2, W1, W2, I1a, I1b, I2a, I2b = x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7]
     Ein, Ecu, Efr, Est = x[8], x[9], x[10], x[11]
-    Vs = k[24]
-    g = k[28] if inductive else k[25]
-    iR = k[27]
-    coul = k[15] != 0.0 or k[16] != 0.0
+    kc = constants(k)
+    Vs = kc[24]
+    g = kc[28] if inductive else kc[25]
+    iR = kc[27]
+    coul = kc[15] != 0.0 or kc[16] != 0.0
     hh = 0.5 * h
     h6 = h / 6.0
     for j in range(n):
@@ -223,7 +241,7 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
         sA1 = sA2 = sW1 = sW2 = s1a = s1b = s2a = s2b = sE1 = sE2 = sF = sS = 0.0
         for st in range(4):
             acc1, acc2, d1a, d1b, d2a, d2b, e1, e2, fr, sp = rates(
-                inductive, a1, a2, w1, w2, i1a, i1b, i2a, i2b, on1, g1a, g1b, on2, g2a, g2b, k, coul)
+                inductive, a1, a2, w1, w2, i1a, i1b, i2a, i2b, on1, g1a, g1b, on2, g2a, g2b, kc, coul)
             wt = 1.0 if st == 0 or st == 3 else 2.0
             sA1 += wt * w1
             sA2 += wt * w2
@@ -261,7 +279,7 @@ def rk4(inductive: bool, x: Any, k: Any, seq1: Any, seq2: Any, n: int, h: float,
             Ein += h6 * sE1
             Ecu += h6 * sE2
         else:
-            e_in, e_cu = static_ledger(iR * v1sq + iR * v2sq, k[18], h, h6, sE1, sE2)
+            e_in, e_cu = static_ledger(iR * v1sq + iR * v2sq, kc[18], h, h6, sE1, sE2)
             Ein += e_in
             Ecu += e_cu
         Efr += h6 * sF

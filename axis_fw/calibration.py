@@ -4,11 +4,16 @@ The phases are driven at a sequence of fixed field angles (no position feedback)
 pulled to each field equilibrium. When it has settled, each equilibrium gives one RotOffset
 candidate (:func:`axis_fw.commutation.offset_from_equilibrium`); the average of the N candidates
 (taken on the circle of one electrical period) is RotOffset.
+
+A cycle's step is plain functions (:func:`accumulate`, :func:`decides`, :func:`ramp_angle`) that
+:class:`Calibrator` runs, and that the compiled quiet slices (``axis_fw.quiet_cycle._calibrate``,
+``refuses``) run compiled.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 from axis_fw.commutation import ELECTRICAL_PERIOD_COUNTS, offset_from_equilibrium
 
@@ -30,6 +35,39 @@ MAX_DWELL_CYCLES: int = 12000
 RAMP_CYCLES: int = 750
 
 
+def accumulate(cycles: int, window_ref: int, window_sum: float,
+               position16: int) -> tuple[int, int, float]:
+    """One cycle's count and its position in the settling window: (cycles at this angle, the
+    window's first 16-bit position [counts], the sum of the positions since, unwrapped around it
+    [counts])."""
+    cycles += 1
+    if cycles % SETTLE_WINDOW_CYCLES == 1:
+        window_sum = 0.0
+        window_ref = position16
+    window_sum += ((position16 - window_ref + 32768) & 0xFFFF) - 32768
+    return cycles, window_ref, window_sum
+
+
+def decides(cycles: int) -> bool:
+    """Whether the cycle counted ``cycles`` (:func:`accumulate`) does more than accumulate: a
+    settling window ends (settled or not) or the dwell limit is reached."""
+    return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
+
+
+def ramp_angle(step: int, cycles: int, angles: Sequence[int] = CAL_ANGLES) -> int:
+    """The field angle to apply at ``cycles`` into ``step`` [16-bit electrical]: the step's angle,
+    reached by a slow ramp (:data:`RAMP_CYCLES`) from the previous one (a quasi-static swing rings
+    far less than a jump). ``angles``: :data:`CAL_ANGLES`, or the same as an array."""
+    last = len(angles) - 1
+    target = angles[step if step < last else last]
+    if step == 0:
+        return target
+    prev = angles[step - 1]
+    d = ((target - prev + 32768) & 0xFFFF) - 32768
+    frac = min(1.0, cycles / RAMP_CYCLES)
+    return (prev + int(round(d * frac))) & 0xFFE0
+
+
 class Calibrator:
     """State of one commissioning run; stepped once per cycle by the Application task."""
 
@@ -46,15 +84,8 @@ class Calibrator:
 
     @property
     def angle16(self) -> int:
-        """The field angle to apply now: the step's angle, reached by a slow ramp from the previous
-        one (a quasi-static swing rings far less than a jump)."""
-        target = CAL_ANGLES[min(self.step, len(CAL_ANGLES) - 1)]
-        if self.step == 0:
-            return target
-        prev = CAL_ANGLES[self.step - 1]
-        d = ((target - prev + 32768) & 0xFFFF) - 32768
-        frac = min(1.0, self.cycles / RAMP_CYCLES)
-        return (prev + int(round(d * frac))) & 0xFFE0
+        """The field angle to apply now (:func:`ramp_angle`)."""
+        return ramp_angle(self.step, self.cycles)
 
     @property
     def _step_angle(self) -> int:
@@ -64,11 +95,10 @@ class Calibrator:
         """Advance by one cycle given the filtered position (the 16-bit resolver angle)."""
         if self.done:
             return
-        self.cycles += 1
-        if self.cycles % SETTLE_WINDOW_CYCLES == 1:
-            self._window_sum = 0.0
-            self._window_ref = position16
-        self._window_sum += ((position16 - self._window_ref + 32768) & 0xFFFF) - 32768
+        self.cycles, self._window_ref, self._window_sum = accumulate(
+            self.cycles, self._window_ref, self._window_sum, position16)
+        if not decides(self.cycles):
+            return
         if self.cycles % SETTLE_WINDOW_CYCLES == 0:
             mean16 = self._window_ref + self._window_sum / SETTLE_WINDOW_CYCLES
             moved = abs(((mean16 - self._prev_mean + 32768) % 65536) - 32768)

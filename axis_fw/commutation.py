@@ -16,7 +16,9 @@ A demand of 32768 counts would therefore be a phase amplitude of half the supply
 
 from __future__ import annotations
 
-from axis_fw.sine_table import sine16
+from collections.abc import Sequence
+
+from axis_fw.sine_table import TABLE, sine16
 from axis_fw.submodulation import D_MAX, D_ZERO
 
 #: Pole pairs of the RBE 03006 (12 poles; errata 5).
@@ -35,16 +37,19 @@ def field_angle(position16: int, rot_offset: int, pole_pairs: int = POLE_PAIRS) 
     return (pole_pairs * (position16 - rot_offset)) & 0xFFFF
 
 
-def phase_demands(demand: int, angle16: int) -> tuple[int, int, int]:
-    """Three 11-bit offset-binary phase demands for a signed demand at field angle ``angle16``."""
+def phase_demands(demand: int, angle16: int,
+                  table: Sequence[int] = TABLE) -> tuple[int, int, int]:
+    """Three 11-bit offset-binary phase demands for a signed demand at field angle ``angle16``
+    (``table``: the sine ROM, ``sine_table.TABLE`` or the same as an array)."""
     amp11 = demand >> 5
-    da = D_ZERO + ((amp11 * sine16(angle16)) >> 15)
-    db = D_ZERO + ((amp11 * sine16(angle16 - DEG120)) >> 15)
-    dc = D_ZERO + ((amp11 * sine16(angle16 - DEG240)) >> 15)
-    return (_clamp(da), _clamp(db), _clamp(dc))
+    da = D_ZERO + ((amp11 * sine16(angle16, table)) >> 15)
+    db = D_ZERO + ((amp11 * sine16(angle16 - DEG120, table)) >> 15)
+    dc = D_ZERO + ((amp11 * sine16(angle16 - DEG240, table)) >> 15)
+    return (clamp_code(da), clamp_code(db), clamp_code(dc))
 
 
-def _clamp(d: int) -> int:
+def clamp_code(d: int) -> int:
+    """An 11-bit phase demand within 0..D_MAX (the SMPVs of ``D_MAX`` still fit 8 bits)."""
     return 0 if d < 0 else (D_MAX if d > D_MAX else d)
 
 

@@ -2,6 +2,10 @@
 
 Both run in the Application slot, once per 16-slice cycle (1.5 kHz). Positions are RDC counts
 (multi-turn, unwrapped); the controller output is a voltage demand in counts.
+
+Each equation is one plain function (:func:`cycloid`, :func:`ij_demand`): the classes below hold
+their state for the Python tasks, and the compiled quiet slices (``axis_fw.quiet_cycle``, through
+``axis_fw.motion.profile_step``) call the same functions compiled.
 """
 
 from __future__ import annotations
@@ -25,6 +29,23 @@ class IjCoefficients:
     a3: float
 
 
+def cycloid(start: float, delta: float, duration_s: float, t_s: float) -> float:
+    """Eq 5-3: A_d(t) = A_0 + delta [t/t_f - sin(2 pi t/t_f) / (2 pi)], held at A_0 before t = 0
+    and at A_0 + delta from t_f on [counts]."""
+    if t_s <= 0.0:
+        return start
+    if t_s >= duration_s:
+        return start + delta
+    x = t_s / duration_s
+    return start + delta * (x - math.sin(2.0 * math.pi * x) / (2.0 * math.pi))
+
+
+def ij_demand(b1: float, a1: float, a2: float, a3: float, u_prev: float, e: float, e1: float,
+              e2: float) -> float:
+    """Eq 5-4: U(k) = b1 U(k-1) + a1 E(k) + a2 E(k-1) + a3 E(k-2) [demand counts]."""
+    return b1 * u_prev + a1 * e + a2 * e1 + a3 * e2
+
+
 class Cycloid:
     """Eq 5-3: A_d(t) = A_0 + delta [t/t_f - sin(2 pi t/t_f) / (2 pi)], t in [0, t_f]."""
 
@@ -34,12 +55,8 @@ class Cycloid:
         self.duration_s = duration_s
 
     def position(self, t_s: float) -> float:
-        if t_s <= 0.0:
-            return self.start
-        if t_s >= self.duration_s:
-            return self.start + self.delta
-        x = t_s / self.duration_s
-        return self.start + self.delta * (x - math.sin(2.0 * math.pi * x) / (2.0 * math.pi))
+        """:func:`cycloid` at ``t_s`` [counts]."""
+        return cycloid(self.start, self.delta, self.duration_s, t_s)
 
 
 class IjController:
@@ -55,8 +72,9 @@ class IjController:
         self.e2 = 0.0
 
     def update(self, error_counts: float) -> float:
+        """:func:`ij_demand` on this error, remembered as E(k-1) for the next step."""
         c = self.coeffs
-        u = c.b1 * self.u_prev + c.a1 * error_counts + c.a2 * self.e1 + c.a3 * self.e2
+        u = ij_demand(c.b1, c.a1, c.a2, c.a3, self.u_prev, error_counts, self.e1, self.e2)
         self.e2 = self.e1
         self.e1 = error_counts
         return u

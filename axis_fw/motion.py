@@ -6,8 +6,27 @@ Positions are RDC counts (unwrapped), demands are voltage counts, times are MSRC
 
 from __future__ import annotations
 
-from axis_fw.local_control import Cycloid, IjCoefficients, IjController
+from axis_fw.local_control import Cycloid, IjCoefficients, IjController, cycloid, ij_demand
 from protocol.timing import TICK_HZ
+
+
+def profile_step(on_cycloid: bool, start: float, delta: float, duration_s: float,
+                 start_tick: int, now: int, target: float, position: int, b1: float, a1: float,
+                 a2: float, a3: float, u_prev: float, e1: float,
+                 e2: float) -> tuple[float, bool, int, float, float]:
+    """One 1.5 kHz step of profile position at tick ``now``: the reference (the cycloid's, Eq 5-3,
+    while one runs from ``start_tick``, else ``target`` held) [counts], whether the cycloid has
+    ended, the IJ demand on the error (Eq 5-4, rounded to counts) and the controller's new E(k-1)
+    and E(k-2). ``LocalMotion.update`` runs it, and the compiled quiet slices run it compiled
+    (``axis_fw.quiet_cycle._application`` and ``refuses``)."""
+    ended = False
+    if on_cycloid:
+        t_s = (now - start_tick) / TICK_HZ
+        target = cycloid(start, delta, duration_s, t_s)
+        ended = t_s >= duration_s
+    e = target - position
+    u = ij_demand(b1, a1, a2, a3, u_prev, e, e1, e2)
+    return target, ended, int(round(u)), e, e1
 
 
 class LocalMotion:
@@ -50,15 +69,23 @@ class LocalMotion:
         self.done = False
 
     def update(self, now: int, position: int) -> int:
-        """One 1.5 kHz step: advance the reference, return the IJ demand [counts]."""
+        """One 1.5 kHz step (:func:`profile_step`): advance the reference, return the IJ demand
+        [counts]."""
         cyc = self.cycloid
-        if cyc is not None:
-            t = (now - self.start_tick) / TICK_HZ
-            self.target = cyc.position(t)
-            if t >= cyc.duration_s:
-                self.cycloid = None
-                self.done = True
-        return int(round(self.ij.update(self.target - position)))
+        ij = self.ij
+        c = ij.coeffs
+        if cyc is None:
+            self.target, _, u, ij.e1, ij.e2 = profile_step(
+                False, 0.0, 0.0, 0.0, 0, now, self.target, position, c.b1, c.a1, c.a2, c.a3,
+                ij.u_prev, ij.e1, ij.e2)
+            return u
+        self.target, ended, u, ij.e1, ij.e2 = profile_step(
+            True, cyc.start, cyc.delta, cyc.duration_s, self.start_tick, now, self.target,
+            position, c.b1, c.a1, c.a2, c.a3, ij.u_prev, ij.e1, ij.e2)
+        if ended:
+            self.cycloid = None
+            self.done = True
+        return u
 
 
 class CyclicDemand:

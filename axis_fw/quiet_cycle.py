@@ -2,62 +2,91 @@
 leaves and no timer runs out (``hil.quiet_run`` runs many such slices, of both axes and the
 plant, in one call).
 
-In such slices the tasks reduce to the control path of Table 5.1:
+In such slices the tasks reduce to the control path of Table 5.1, in the slices
+``schedule.SLICE_TABLE`` gives them:
 
-* Actuation swaps the SMPV buffers at slice 0 and writes one SMPV set every even slice;
-* ReadResolver four times (slices 1, 5, 9, 13) and ProcessReadings (slice 13): the mean of the
-  resolver read buffer, unwrapped around the last position (``tasks.process_readings``);
-* Application (slice 14): in profile position the cycloid (Eq 5-3) and the IJ controller (Eq 5-4,
-  ``local_control``) with the following-error check; in cyclic voltage the master's demand; else 0;
-* SetLimits and PhaseDemands (slice 15): the demand and position limits, then the field angle
-  (5.1.2), the sine table (appendix B, errata 18) and the 11-to-8-bit submodulation (Table 5.2)
-  into the back buffer.
+* Actuation swaps the SMPV buffers at the slice of set 0 and writes one SMPV set every even slice;
+* ReadResolver into the read buffer and ProcessReadings (``tasks.filter_readings``);
+* Application: in profile position ``motion.profile_step`` (the cycloid, Eq 5-3, and the IJ
+  controller, Eq 5-4, of ``local_control``) and ``tasks.following_error``; in cyclic voltage the
+  master's demand; in commissioning ``calibration.accumulate`` and ``ramp_angle``; else 0;
+* SetLimits (``tasks.limit_demand``) and PhaseDemands (``tasks.phase_codes``: the field angle,
+  ``commutation.phase_demands`` and the sine table of appendix B) into the back buffer.
+
+Each of those is one plain function of numbers, written once beside its task: the Python tasks
+call it, and the slices here call the same function compiled (:data:`SHARED`, made callable from
+compiled code by ``compiled.jitable``). What stays here is only where the numbers live: the
+state arrays and the slice sequence.
 
 GetData, GetMode and SendData find nothing to do, Safety finds no condition and the watchdog stays
 reloaded: :func:`quiet_limit` says up to which tick that holds, from the firmware's own timers;
 :func:`refuses` names the slices that would do more (a following-error fault, the end of a
-commissioning window), which the rig runs itself. The buffers hold 11-bit phase codes (the SMPV
-set of code d is ``SMPV_TABLE[d]``), so a slice needs no Python object. ``tests/test_quiet_run.py``
-checks the slices against the task table run tick by tick: equal firmware state, and
-byte-identical CAN logs of whole sessions.
+settling window of commissioning), which the rig runs itself. The buffers hold 11-bit phase codes
+(the SMPV set of code d is ``SMPV_TABLE[d]``), so a slice needs no Python object.
+``tests/test_quiet_run.py`` checks the slices against the task table run tick by tick: equal
+firmware state, at the boundaries too, and byte-identical CAN logs of whole sessions.
 
-Integer state (``fi``, :data:`FI`) and float state (``ff``, :data:`FF`) are packed by :func:`pack`
-and written back by :func:`unpack`.
+The state crosses in two arrays, integers (``fi``) and floats (``ff``), declared once below as a
+list of fields (the index constant, where the firmware holds the value, how it is written back):
+:func:`pack` and :func:`unpack` are made from that declaration.
 """
 
 from __future__ import annotations
 
-import math
+import functools
+import operator
 import sys
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from axis_fw import batch, tasks
+from axis_fw import batch, calibration, commutation, local_control, motion, sine_table, tasks
 from axis_fw.board import WATCHDOG_TICKS
-from axis_fw.calibration import CAL_ANGLES, MAX_DWELL_CYCLES, RAMP_CYCLES, SETTLE_WINDOW_CYCLES
-from axis_fw.compiled import njit, njit_inline
-from axis_fw.schedule import SLICE_TABLE
+from axis_fw.calibration import CAL_ANGLES
+from axis_fw.compiled import jitable, njit, njit_inline
+from axis_fw.firmware import RRB_SIZE
+from axis_fw.schedule import SLICE_TABLE, slices_running
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.stopping import HALT_BIT
-from axis_fw.submodulation import D_MAX, D_ZERO, SMPV_TABLE
-from protocol.cia402 import DriveState, Mode
-from protocol.timing import TICK_HZ
+from axis_fw.submodulation import SMPV_TABLE
+from protocol.cia402 import DriveState, Mode, PowerStage
+from protocol.timing import SLICES_PER_CYCLE
 
 if TYPE_CHECKING:
     from axis_fw.firmware import AxisFirmware
 
-#: Index of each integer in ``fi``.
-(NOW, POSITION, POSITION16, RRB, _RRB1, _RRB2, _RRB3, RRB_I, KIND, POWER, OUTPUTS, VOLTAGE,
- REQUEST, APPLIED, LIMIT_ACTIVE, CLIPPED, DANGER, FOLLOWING_ERROR, FOLLOWING_SINCE, CYCLOID,
- START_TICK, FRONT, _F1, _F2, BACK, _B1, _B2, DEMAND_LIMIT, SOFT_MIN, SOFT_MAX, MARGIN, ROT_OFFSET,
- WINDOW, FOLLOWING_TIMEOUT, CAL_DEMAND, CAL_STEP, CAL_CYCLES, CAL_REF, CAL_ANGLE, TC,
- N_FI) = range(41)
-FI = N_FI
-#: Index of each float in ``ff``.
-(TARGET, U_PREV, E1, E2, B1, A1, A2, A3, CYC_START, CYC_DELTA, CYC_DURATION, CAL_SUM,
- N_FF) = range(13)
-FF = N_FF
+#: The plain functions of the control path that the compiled slices call: each the one
+#: implementation, which the Python tasks call too (``compiled.jitable``: no second body).
+SHARED: tuple[Callable[..., Any], ...] = tuple(jitable(fn) for fn in (
+    sine_table.sine11, sine_table.sine16, commutation.clamp_code, commutation.field_angle,
+    commutation.phase_demands, local_control.cycloid, local_control.ij_demand, motion.profile_step,
+    calibration.accumulate, calibration.decides, calibration.ramp_angle, tasks.filter_readings,
+    tasks.following_error, tasks.limit_demand, tasks.phase_codes))
+
+
+# ---------------------------------------------------------------------------- the slices
+def _only_slice(task: str) -> int:
+    (s,) = slices_running(task)
+    return s
+
+
+#: Where the tasks the slices compile run (``schedule.SLICE_TABLE``).
+READ_SLICES: tuple[int, ...] = slices_running("read_resolver")
+PROCESS_SLICE: int = _only_slice("process_readings")
+APPLICATION_SLICE: int = _only_slice("application")
+LIMITS_SLICE: int = _only_slice("set_limits")
+PHASES_SLICE: int = _only_slice("phase_demands")
+#: Actuation swaps the buffers where it writes set 0 (``tasks.actuation``: set = slice >> 1).
+SWAP_SLICE: int = next(s for s in slices_running("actuation") if s >> 1 == 0)
+_READ_MASK = sum(1 << s for s in READ_SLICES)
+#: Which reading of the cycle each slice takes (0 where it reads none), for :func:`run_cycles`.
+_READ_INDEX: Any = np.array([READ_SLICES.index(s) if s in READ_SLICES else 0
+                             for s in range(SLICES_PER_CYCLE)], dtype=np.int64)
+_ORDER = ("read_resolver", "process_readings", "application", "set_limits", "phase_demands")
+if any([t for t in _ORDER if t in group] != [t for t in group if t in _ORDER]
+       for group in SLICE_TABLE):  # run_slice runs a slice's tasks in this order
+    raise ImportError(f"axis_fw.quiet_cycle runs a slice's tasks in the order {_ORDER}")
 
 #: What Application does (``fi[KIND]``): demand 0, profile position, cyclic voltage, RotOffset
 #: commissioning.
@@ -67,181 +96,254 @@ KIND_ZERO, KIND_PROFILE, KIND_CYCLIC, KIND_CALIBRATE = 0, 1, 2, 3
 SMPV_ARRAY: Any = np.array(SMPV_TABLE, dtype=np.int64)
 #: The sine ROM of appendix B (quarter wave).
 SINE_ARRAY: Any = np.array(SINE_QUARTER, dtype=np.int64)
-_CAL_ANGLES = np.array(CAL_ANGLES, dtype=np.int64)
-_CAL_LAST = len(CAL_ANGLES) - 1
+_CAL_ANGLES: Any = np.array(CAL_ANGLES, dtype=np.int64)
 _CODE_OF = {t: d for d, t in enumerate(SMPV_TABLE)}  # SMPV set -> its 11-bit code
 _CODE_OF_ID = {id(t): d for d, t in enumerate(SMPV_TABLE)}  # the same by identity (no hashing)
+_NEVER = sys.maxsize // 4
 
 
 def _code_of(smpvs: tuple[int, ...]) -> int:
     """The 11-bit code of an SMPV set (the buffers hold ``SMPV_TABLE``'s own tuples or equal ones)."""
     d = _CODE_OF_ID.get(id(smpvs))
     return _CODE_OF[smpvs] if d is None else d
-_TWO_PI = 2.0 * math.pi
-_NEVER = sys.maxsize // 4
+
+
+# ---------------------------------------------------------------------------- the state layout
+Get = Callable[["AxisFirmware"], Any]
+Put = Callable[["AxisFirmware", Any], None]
+
+
+class Layout:
+    """The fields of one state array, in order: each read from the firmware by its getter, and
+    written back by its setter (none: the slices only read it). :meth:`field` gives the index."""
+
+    def __init__(self) -> None:
+        self.gets: list[Get] = []
+        self.puts: list[tuple[int, Put]] = []
+
+    def __len__(self) -> int:
+        return len(self.gets)
+
+    def field(self, get: Get, put: Put | None = None) -> int:
+        self.gets.append(get)
+        if put is not None:
+            self.puts.append((len(self.gets) - 1, put))
+        return len(self.gets) - 1
+
+    def attr(self, path: str, write_back: Callable[[Any], Any] | None = None) -> int:
+        """The firmware's attribute at ``path`` (dotted), written back through ``write_back``
+        (``bool`` for a flag, ``int``/``float`` for a number) if given."""
+        if write_back is None:
+            return self.field(operator.attrgetter(path))
+        owner, _, name = path.rpartition(".")
+        of = operator.attrgetter(owner) if owner else None
+        conv = write_back
+
+        def put(fw: AxisFirmware, v: Any) -> None:
+            setattr(of(fw) if of else fw, name, conv(v))
+        return self.field(operator.attrgetter(path), put)
+
+    def items(self, n: int, get: Callable[[AxisFirmware, int], Any],
+              put: Callable[[AxisFirmware, int, Any], None]) -> int:
+        """``n`` fields in a row, item i read by ``get(fw, i)`` and written by ``put(fw, i, v)``;
+        the index of the first."""
+        first = len(self.gets)
+        for i in range(n):
+            self.field(functools.partial(_item_get, get, i), functools.partial(_item_put, put, i))
+        return first
+
+
+def _item_get(get: Callable[[AxisFirmware, int], Any], i: int, fw: AxisFirmware) -> Any:
+    return get(fw, i)
+
+
+def _item_put(put: Callable[[AxisFirmware, int, Any], None], i: int, fw: AxisFirmware,
+              v: Any) -> None:
+    put(fw, i, v)
+
+
+def _calibrating(fw: AxisFirmware, name: str, default: Any) -> Any:
+    cal = fw.calibrator
+    return default if cal is None else getattr(cal, name)
+
+
+def _to_calibrator(name: str) -> Put:
+    def put(fw: AxisFirmware, v: Any) -> None:
+        if fw.calibrator is not None:  # unchanged unless the slices commissioned
+            setattr(fw.calibrator, name, v)
+    return put
+
+
+def _end_cycloid(fw: AxisFirmware, running: int) -> None:
+    mot = fw.motion
+    if mot.cycloid is not None and not running:
+        mot.cycloid = None
+        mot.done = True
+
+
+def _cycloid(fw: AxisFirmware, name: str) -> float:
+    cyc = fw.motion.cycloid
+    return 0.0 if cyc is None else float(getattr(cyc, name))
+
+
+def _config(name: str) -> Get:
+    index = tasks.CycleConfig._fields.index(name)
+    return lambda fw: tasks.config(fw)[index]
+
+
+_fi = Layout()
+#: Index of each integer in ``fi`` (the firmware's attribute it holds, the tasks' name for it).
+NOW = _fi.attr("now", int)
+TC = _fi.attr("tc", int)
+POSITION = _fi.attr("position", int)
+POSITION16 = _fi.attr("position16", int)
+RRB = _fi.items(RRB_SIZE, lambda fw, i: fw.rrb[i], lambda fw, i, v: fw.rrb.__setitem__(i, v))
+RRB_I = _fi.attr("_rrb_i", int)
+KIND = _fi.field(lambda fw: _kind(fw))
+DRIVING = _fi.field(lambda fw: fw.drive.power is PowerStage.DRIVE)
+OUTPUTS = _fi.attr("board.outputs_enabled")
+VOLTAGE = _fi.attr("cyclic.voltage")
+REQUEST = _fi.attr("demand_request", int)
+APPLIED = _fi.attr("demand_applied", int)
+LIMIT_ACTIVE = _fi.attr("limit_active", bool)
+CLIPPED = _fi.attr("demand_clipped", bool)
+DANGER = _fi.attr("dangerflag", bool)
+FOLLOWING_ERROR = _fi.attr("following_error", int)
+FOLLOWING_SINCE = _fi.attr("_following_since", int)
+CYCLOID = _fi.field(lambda fw: fw.motion.cycloid is not None, _end_cycloid)
+START_TICK = _fi.attr("motion.start_tick")
+FRONT = _fi.items(3, lambda fw, p: _code_of(fw._smb_front[p]),
+                  lambda fw, p, v: fw._smb_front.__setitem__(p, SMPV_TABLE[v]))
+BACK = _fi.items(3, lambda fw, p: _code_of(fw._smb_back[p]),
+                 lambda fw, p, v: fw._smb_back.__setitem__(p, SMPV_TABLE[v]))
+DEMAND_LIMIT = _fi.field(_config("demand_limit"))
+SOFT_MIN = _fi.field(_config("soft_min"))
+SOFT_MAX = _fi.field(_config("soft_max"))
+MARGIN = _fi.field(_config("danger_margin"))
+ROT_OFFSET = _fi.field(_config("rot_offset"))
+WINDOW = _fi.field(_config("following_window"))
+FOLLOWING_TIMEOUT = _fi.field(_config("following_timeout"))
+CAL_DEMAND = _fi.field(_config("cal_demand"))
+CAL_STEP = _fi.field(lambda fw: _calibrating(fw, "step", 0))
+CAL_CYCLES = _fi.field(lambda fw: _calibrating(fw, "cycles", 0), _to_calibrator("cycles"))
+CAL_REF = _fi.field(lambda fw: _calibrating(fw, "_window_ref", 0), _to_calibrator("_window_ref"))
+#: commissioning's fixed field angle (``fw._fixed_angle``), -1 for none
+FIXED_ANGLE = _fi.field(lambda fw: -1 if fw._fixed_angle is None else fw._fixed_angle,
+                        lambda fw, v: setattr(fw, "_fixed_angle", None if v < 0 else v))
+N_FI = FI = len(_fi)
+
+_ff = Layout()
+#: Index of each float in ``ff``.
+TARGET = _ff.attr("motion.target", float)
+U_PREV = _ff.attr("motion.ij.u_prev", float)
+E1 = _ff.attr("motion.ij.e1", float)
+E2 = _ff.attr("motion.ij.e2", float)
+B1 = _ff.attr("motion.ij.coeffs.b1")
+A1 = _ff.attr("motion.ij.coeffs.a1")
+A2 = _ff.attr("motion.ij.coeffs.a2")
+A3 = _ff.attr("motion.ij.coeffs.a3")
+CYC_START = _ff.field(lambda fw: _cycloid(fw, "start"))
+CYC_DELTA = _ff.field(lambda fw: _cycloid(fw, "delta"))
+CYC_DURATION = _ff.field(lambda fw: _cycloid(fw, "duration_s"))
+CAL_SUM = _ff.field(lambda fw: _calibrating(fw, "_window_sum", 0.0), _to_calibrator("_window_sum"))
+N_FF = FF = len(_ff)
+
+
+# ---------------------------------------------------------------------------- compiled
+@njit_inline
+def _profile(fi: Any, ff: Any, now: int) -> tuple[float, bool, int, float, float]:
+    """``motion.profile_step`` on the packed state at tick ``now``."""
+    return motion.profile_step(fi[CYCLOID] != 0, ff[CYC_START], ff[CYC_DELTA], ff[CYC_DURATION],
+                               fi[START_TICK], now, ff[TARGET], fi[POSITION], ff[B1], ff[A1],
+                               ff[A2], ff[A3], ff[U_PREV], ff[E1], ff[E2])
+
 
 @njit_inline
-def _sine16(angle16: int, table: Any) -> int:
-    """``sine_table.sine16``: the quarter-wave ROM folded over the turn."""
-    n = ((angle16 & 0xFFFF) >> 5) & 2047
-    sign = 1
-    if n >= 1024:
-        n -= 1024
-        sign = -1
-    if n > 512:
-        n = 1024 - n
-    return sign * table[n]
+def _following(fi: Any, target: float, now: int) -> tuple[int, int, bool]:
+    """``tasks.following_error`` on the packed state."""
+    return tasks.following_error(target, fi[POSITION], fi[WINDOW], fi[FOLLOWING_SINCE], now,
+                                 fi[FOLLOWING_TIMEOUT])
 
 
 @njit_inline
-def _code(d: int) -> int:
-    return 0 if d < 0 else (D_MAX if d > D_MAX else d)
-
-
-@njit_inline
-def _round(x: float) -> int:
-    """Python's ``int(round(x))``: to the nearest integer, ties to even."""
-    return int(np.rint(x))
-
-
-@njit_inline
-def _calibrate(fi: Any, ff: Any) -> None:
-    """``Calibrator.update`` and ``angle16`` for a cycle inside a settling window (a window's end
-    and the dwell limit: :func:`refuses`)."""
-    cycles = fi[CAL_CYCLES] + 1
-    fi[CAL_CYCLES] = cycles
-    p16 = fi[POSITION16]
-    if cycles % SETTLE_WINDOW_CYCLES == 1:
-        ff[CAL_SUM] = 0.0
-        fi[CAL_REF] = p16
-    ff[CAL_SUM] += ((p16 - fi[CAL_REF] + 32768) & 0xFFFF) - 32768
-    step = fi[CAL_STEP]
-    target = _CAL_ANGLES[min(step, _CAL_LAST)]
-    if step == 0:
-        fi[CAL_ANGLE] = target
-    else:
-        prev = _CAL_ANGLES[step - 1]
-        d = ((target - prev + 32768) & 0xFFFF) - 32768
-        frac = min(1.0, cycles / RAMP_CYCLES)
-        fi[CAL_ANGLE] = (prev + _round(d * frac)) & 0xFFE0
-
-
-@njit_inline
-def _target(fi: Any, ff: Any, now: int) -> float:
-    """The cycloid's reference at ``now`` (``LocalMotion.update``, Eq 5-3) [counts]."""
-    if not fi[CYCLOID]:
-        return ff[TARGET]
-    t = (now - fi[START_TICK]) / TICK_HZ
-    dur = ff[CYC_DURATION]
-    if t <= 0.0:
-        return ff[CYC_START]
-    if t >= dur:
-        return ff[CYC_START] + ff[CYC_DELTA]
-    x = t / dur
-    return ff[CYC_START] + ff[CYC_DELTA] * (x - math.sin(_TWO_PI * x) / _TWO_PI)
+def _accumulate(fi: Any, ff: Any) -> tuple[int, int, float]:
+    """``calibration.accumulate`` on the packed state."""
+    return calibration.accumulate(fi[CAL_CYCLES], fi[CAL_REF], ff[CAL_SUM], fi[POSITION16])
 
 
 @njit_inline
 def refuses(fi: Any, ff: Any, s: int) -> bool:
     """Slice ``s`` would do what the compiled slices do not model: in Application, a following-
-    error fault (``tasks._check_following_error``), or a settling window's end or the dwell
-    limit of commissioning (``Calibrator.update``). The caller runs that slice itself."""
-    if s != 14:
+    error fault (``tasks.following_error``), or a settling window's end or the dwell limit of
+    commissioning (``calibration.decides``). The caller runs that slice itself."""
+    if s != APPLICATION_SLICE:
         return False
     kind = fi[KIND]
     if kind == KIND_CALIBRATE:
-        cycles = fi[CAL_CYCLES] + 1
-        return cycles % SETTLE_WINDOW_CYCLES == 0 or cycles >= MAX_DWELL_CYCLES
+        return calibration.decides(_accumulate(fi, ff)[0])
     if kind != KIND_PROFILE:
         return False
     now = fi[NOW] + 1
-    err = _round(_target(fi, ff, now)) - fi[POSITION]
-    window = fi[WINDOW]
-    return (window != 0xFFFFFFFF and abs(err) > window and fi[FOLLOWING_SINCE] >= 0
-            and now - fi[FOLLOWING_SINCE] > fi[FOLLOWING_TIMEOUT])
-
-
-@njit_inline
-def _process_readings(fi: Any) -> None:
-    """``tasks.process_readings``: the mean of the read buffer, unwrapped around the position."""
-    ref = fi[POSITION16]
-    acc = 0
-    for r in range(4):
-        d = (fi[RRB + r] - ref) & 0xFFFF
-        acc += d - 65536 if d >= 32768 else d
-    step = _round(acc / 4)
-    fi[POSITION] += step
-    fi[POSITION16] = (ref + step) & 0xFFFF
+    return _following(fi, _profile(fi, ff, now)[0], now)[2]
 
 
 @njit_inline
 def _application(fi: Any, ff: Any, now: int) -> None:
     """``tasks.application`` (no refusal: see :func:`refuses`)."""
     kind = fi[KIND]
-    if kind == KIND_PROFILE:
-        target = _target(fi, ff, now)
+    if kind == KIND_PROFILE:  # LocalMotion.update, then tasks._check_following_error
+        target, ended, u, e1, e2 = _profile(fi, ff, now)
         ff[TARGET] = target
-        if fi[CYCLOID] and (now - fi[START_TICK]) / TICK_HZ >= ff[CYC_DURATION]:
+        if ended:
             fi[CYCLOID] = 0
-        e = target - fi[POSITION]  # IjController.update, Eq 5-4
-        u = ff[B1] * ff[U_PREV] + ff[A1] * e + ff[A2] * ff[E1] + ff[A3] * ff[E2]
-        ff[E2] = ff[E1]
-        ff[E1] = e
-        fi[REQUEST] = _round(u)
-        err = _round(target) - fi[POSITION]  # tasks._check_following_error
+        ff[E1] = e1
+        ff[E2] = e2
+        fi[REQUEST] = u
+        err, since, _ = _following(fi, target, now)
         fi[FOLLOWING_ERROR] = err
-        window = fi[WINDOW]
-        if window == 0xFFFFFFFF or abs(err) <= window:
-            fi[FOLLOWING_SINCE] = -1
-        elif fi[FOLLOWING_SINCE] < 0:
-            fi[FOLLOWING_SINCE] = now
+        fi[FOLLOWING_SINCE] = since
     elif kind == KIND_CYCLIC:
         fi[REQUEST] = fi[VOLTAGE]
-    elif kind == KIND_CALIBRATE:
-        _calibrate(fi, ff)
+    elif kind == KIND_CALIBRATE:  # tasks.commission_step, inside a settling window
+        cycles, ref, total = _accumulate(fi, ff)
+        fi[CAL_CYCLES] = cycles
+        fi[CAL_REF] = ref
+        ff[CAL_SUM] = total
+        fi[FIXED_ANGLE] = calibration.ramp_angle(fi[CAL_STEP], cycles, _CAL_ANGLES)
         fi[REQUEST] = 0
     else:
         fi[REQUEST] = 0
 
 
 @njit_inline
-def _limits_and_phases(fi: Any, ff: Any, sine: Any) -> None:
-    """``tasks.set_limits`` then ``tasks.phase_demands`` (``commutation.phase_demands``)."""
-    u = fi[REQUEST] if fi[POWER] else 0
-    lim = fi[DEMAND_LIMIT]
-    fi[CLIPPED] = 1 if abs(u) > lim else 0
-    if u > lim:
-        u = lim
-    elif u < -lim:
-        u = -lim
-    pos = fi[POSITION]
-    fi[LIMIT_ACTIVE] = 0
-    if pos > fi[SOFT_MAX] and u > 0 or pos < fi[SOFT_MIN] and u < 0:
-        u = 0
-        fi[LIMIT_ACTIVE] = 1
-    if pos > fi[SOFT_MAX] + fi[MARGIN] or pos < fi[SOFT_MIN] - fi[MARGIN]:
+def _set_limits(fi: Any, ff: Any) -> None:
+    """``tasks.set_limits``."""
+    u, clipped, active, danger = tasks.limit_demand(
+        fi[REQUEST], fi[DRIVING] != 0, fi[POSITION], fi[DEMAND_LIMIT], fi[SOFT_MIN], fi[SOFT_MAX],
+        fi[MARGIN])
+    fi[CLIPPED] = clipped
+    fi[LIMIT_ACTIVE] = active
+    if danger:
         fi[DANGER] = 1
     fi[APPLIED] = u
     ff[U_PREV] = float(u)
-    if not fi[POWER] or not fi[OUTPUTS]:
-        for p in range(3):
-            fi[BACK + p] = D_ZERO
-        return
-    if fi[KIND] == KIND_CALIBRATE:  # a fixed field angle, at the commissioning demand
-        angle = fi[CAL_ANGLE]
-        u = min(fi[CAL_DEMAND], fi[DEMAND_LIMIT])
-    else:
-        angle = (6 * (fi[POSITION16] - fi[ROT_OFFSET])) & 0xFFFF
-    amp11 = u >> 5
-    fi[BACK] = _code(D_ZERO + ((amp11 * _sine16(angle, sine)) >> 15))
-    fi[BACK + 1] = _code(D_ZERO + ((amp11 * _sine16(angle - 21845, sine)) >> 15))
-    fi[BACK + 2] = _code(D_ZERO + ((amp11 * _sine16(angle - 43691, sine)) >> 15))
+
+
+@njit_inline
+def _phase_demands(fi: Any, sine: Any) -> None:
+    """``tasks.phase_demands``: the codes into the back buffer."""
+    da, db, dc = tasks.phase_codes(fi[DRIVING] != 0 and fi[OUTPUTS] != 0, fi[FIXED_ANGLE],
+                                   fi[APPLIED], fi[POSITION16], fi[ROT_OFFSET], fi[CAL_DEMAND],
+                                   fi[DEMAND_LIMIT], sine)
+    fi[BACK] = da
+    fi[BACK + 1] = db
+    fi[BACK + 2] = dc
 
 
 @njit_inline
 def is_read_slice(s: int) -> bool:
-    """ReadResolver runs in slices 1, 5, 9 and 13 (``schedule.SLICE_TABLE``)."""
-    return s & 3 == 1
+    """ReadResolver runs in slice ``s`` (:data:`READ_SLICES`)."""
+    return (_READ_MASK >> s) & 1 == 1
 
 
 @njit_inline
@@ -252,21 +354,26 @@ def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
     if refuses(fi, ff, s):
         return False
     now = fi[NOW] + 1
-    if s == 0:  # Actuation swaps the buffers (the back one is rewritten at slice 15)
+    if s == SWAP_SLICE:  # tasks.actuation swaps the buffers
         for p in range(3):
+            f = fi[FRONT + p]
             fi[FRONT + p] = fi[BACK + p]
-    elif is_read_slice(s):
+            fi[BACK + p] = f
+    if is_read_slice(s):  # tasks.read_resolver
         i = fi[RRB_I]
         fi[RRB + i] = reading & 0xFFFF
-        fi[RRB_I] = (i + 1) & 3
-        if s == 13:
-            _process_readings(fi)
-    elif s == 14:
+        fi[RRB_I] = (i + 1) % RRB_SIZE
+    if s == PROCESS_SLICE:  # tasks.process_readings
+        fi[POSITION], fi[POSITION16] = tasks.filter_readings(fi[POSITION], fi[POSITION16],
+                                                             fi[RRB:RRB + RRB_SIZE])
+    if s == APPLICATION_SLICE:
         _application(fi, ff, now)
-    elif s == 15:
-        _limits_and_phases(fi, ff, sine)
+    if s == LIMITS_SLICE:
+        _set_limits(fi, ff)
+    if s == PHASES_SLICE:
+        _phase_demands(fi, sine)
     fi[NOW] = now
-    fi[TC] = (s + 1) & 15
+    fi[TC] = (s + 1) % SLICES_PER_CYCLE
     return True
 
 
@@ -276,9 +383,9 @@ def run_cycles(fi: Any, ff: Any, readings: Any, sine: Any, n: int) -> int:
     ``readings[k]`` [counts]; returns the cycles run (fewer where a slice refuses). For tests and
     ``hil bench``: one axis alone, without the plant."""
     for c in range(n):
-        for _ in range(16):
+        for _ in range(SLICES_PER_CYCLE):
             s = fi[TC]
-            if not run_slice(fi, ff, readings[s >> 2] if is_read_slice(s) else 0, sine):
+            if not run_slice(fi, ff, readings[_READ_INDEX[s]] if is_read_slice(s) else 0, sine):
                 return c
     return n
 
@@ -323,11 +430,13 @@ def _before(fw: AxisFirmware, slices: tuple[int, ...]) -> int:
     """The last tick before the next of ``slices`` runs (slice s runs at ``now + (s - tc) % 16
     + 1``)."""
     tc = fw.tc
-    return fw.now + min((s - tc) % 16 for s in slices)
+    return fw.now + min((s - tc) % SLICES_PER_CYCLE for s in slices)
 
 
 #: The slices of the tasks that have work while something waits for them (``schedule``).
-GET_DATA_SLICES, SEND_DATA_SLICES, GET_MODE_SLICES = (0, 8), (2, 10), (3,)
+GET_DATA_SLICES: tuple[int, ...] = slices_running("get_data")
+SEND_DATA_SLICES: tuple[int, ...] = slices_running("send_data")
+GET_MODE_SLICES: tuple[int, ...] = slices_running("get_mode")
 
 
 def quiet_limit(fw: AxisFirmware) -> int:
@@ -363,70 +472,26 @@ def quiet_limit(fw: AxisFirmware) -> int:
 
 
 def pack(fw: AxisFirmware) -> tuple[Any, Any]:
-    """The firmware's state for :func:`run_slice` (``quiet_limit`` >= its ``now``)."""
-    cfg = tasks.config(fw)
-    d = fw.drive
-    mot = fw.motion
-    cyc = mot.cycloid
-    enabled = d.state is DriveState.OPERATION_ENABLED
-    kind = _kind(fw)
-    cal = fw.calibrator if kind == KIND_CALIBRATE else None
-    front, back = fw._smb_front, fw._smb_back
-    fi = np.array([
-        fw.now, fw.position, fw.position16, *fw.rrb, fw._rrb_i, kind, enabled,
-        fw.board.outputs_enabled, fw.cyclic.voltage, fw.demand_request, fw.demand_applied,
-        fw.limit_active, fw.demand_clipped, fw.dangerflag, fw.following_error, fw._following_since,
-        cyc is not None, mot.start_tick,
-        _code_of(front[0]), _code_of(front[1]), _code_of(front[2]),
-        _code_of(back[0]), _code_of(back[1]), _code_of(back[2]),
-        cfg.demand_limit, cfg.soft_min, cfg.soft_max, cfg.danger_margin, cfg.rot_offset,
-        cfg.following_window, cfg.following_timeout, cfg.cal_demand,
-        cal.step if cal else 0, cal.cycles if cal else 0, cal._window_ref if cal else 0,
-        fw._fixed_angle or 0, fw.tc], dtype=np.int64)
-    ij = mot.ij
-    c = ij.coeffs
-    ff = np.array([mot.target, ij.u_prev, ij.e1, ij.e2, c.b1, c.a1, c.a2, c.a3,
-                   cyc.start if cyc else 0.0, cyc.delta if cyc else 0.0,
-                   cyc.duration_s if cyc else 0.0, cal._window_sum if cal else 0.0])
+    """The firmware's state for :func:`run_slice` (``quiet_limit`` >= its ``now``): every field of
+    the layout, read by its getter."""
+    fi = np.array([get(fw) for get in _fi.gets], dtype=np.int64)
+    ff = np.array([get(fw) for get in _ff.gets], dtype=np.float64)
     return fi, ff
 
 
 def unpack(fw: AxisFirmware, fi: Any, ff: Any) -> None:
-    """Write back what :func:`run_slice` changed: the firmware after the slices run."""
+    """Write back what :func:`run_slice` changed (every field with a setter, as python ints and
+    floats): the firmware after the slices run; then the MSRCs the last Actuation wrote and the
+    watchdog Safety kept reloaded."""
     v = fi.tolist()
-    fw.now = v[NOW]
-    fw.tc = tc = v[TC]
-    fw.position = v[POSITION]
-    fw.position16 = v[POSITION16]
-    fw.rrb[:] = v[RRB:RRB + 4]
-    fw._rrb_i = v[RRB_I]
-    fw.demand_request = v[REQUEST]
-    fw.demand_applied = v[APPLIED]
-    fw.limit_active = bool(v[LIMIT_ACTIVE])
-    fw.demand_clipped = bool(v[CLIPPED])
-    fw.dangerflag = bool(v[DANGER])
-    fw.following_error = v[FOLLOWING_ERROR]
-    fw._following_since = v[FOLLOWING_SINCE]
-    fw._smb_front = [SMPV_TABLE[k] for k in v[FRONT:FRONT + 3]]
-    fw._smb_back = [SMPV_TABLE[k] for k in v[BACK:BACK + 3]]
+    for i, put in _fi.puts:
+        put(fw, v[i])
+    w = ff.tolist()
+    for i, put in _ff.puts:
+        put(fw, w[i])
     b = fw.board
     if not b.watchdog_tripped:
         f = fw._smb_front
-        k = ((tc - 1) & 15) >> 1  # the set the last Actuation wrote
+        k = ((v[TC] - 1) % SLICES_PER_CYCLE) >> 1  # the set the last Actuation wrote
         b.msrc[0], b.msrc[1], b.msrc[2] = f[0][k], f[1][k], f[2][k]
     b.watchdog_count = WATCHDOG_TICKS
-    w = ff.tolist()
-    mot = fw.motion
-    mot.target = w[TARGET]
-    if mot.cycloid is not None and not v[CYCLOID]:
-        mot.cycloid = None
-        mot.done = True
-    ij = mot.ij
-    ij.u_prev, ij.e1, ij.e2 = w[U_PREV], w[E1], w[E2]
-    if v[KIND] == KIND_CALIBRATE:
-        cal = fw.calibrator
-        assert cal is not None  # KIND_CALIBRATE: pack saw one
-        cal.cycles = v[CAL_CYCLES]
-        cal._window_ref = v[CAL_REF]
-        cal._window_sum = w[CAL_SUM]
-        fw._fixed_angle = v[CAL_ANGLE]

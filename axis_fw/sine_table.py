@@ -9,11 +9,16 @@ turn); it is right-shifted to an 11-bit angle (2048 per turn, 0.176 deg). A quar
 
 Output is signed Q15 (full scale 32767), which is within 1 LSB of ``round(32767 sin x)`` at every one
 of the 2048 angles (tested against numpy).
+
+:func:`sine11` and :func:`sine16` are the one implementation: the Python tasks call them with the
+ROM's tuple, the compiled quiet slices (``axis_fw.quiet_cycle``) call the same functions compiled,
+with the ROM as an array (``table``), which is faster there than a tuple of 513 constants.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 #: Output full scale (Q15).
 FULL_SCALE: int = 32767
@@ -28,8 +33,9 @@ TABLE: tuple[int, ...] = tuple(
 )
 
 
-def sine11(angle11: int) -> int:
-    """Q15 sine of an 11-bit angle (0..2047 = 0..360 deg), by the folding algorithm of appendix B."""
+def sine11(angle11: int, table: Sequence[int] = TABLE) -> int:
+    """Q15 sine of an 11-bit angle (0..2047 = 0..360 deg), by the folding algorithm of appendix B
+    (``table``: :data:`TABLE`, or the same values as an array)."""
     n = angle11 & (ANGLES_PER_TURN - 1)
     sign = 1
     if n >= HALF:
@@ -37,9 +43,9 @@ def sine11(angle11: int) -> int:
         sign = -1
     if n > QUARTER:
         n = HALF - n
-    return sign * TABLE[n]
+    return sign * table[n]
 
 
-def sine16(angle16: int) -> int:
+def sine16(angle16: int, table: Sequence[int] = TABLE) -> int:
     """Q15 sine of a 16-bit angle (right-shifted to 11 bits first)."""
-    return sine11((angle16 & 0xFFFF) >> 5)
+    return sine11((angle16 & 0xFFFF) >> 5, table)

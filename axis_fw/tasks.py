@@ -1,17 +1,26 @@
 """The thesis's tasks (5.1.2, Table 5.1), one function each, run by the slice table of ``schedule``.
 
 Tasks talk only through the firmware's attributes (the thesis's global variables) and the board.
+
+The control path's arithmetic and decisions are plain functions of numbers (:func:`filter_readings`,
+:func:`following_error`, :func:`limit_demand`, :func:`phase_codes`, and those they call in
+``motion``, ``local_control``, ``calibration``, ``commutation`` and ``sine_table``): the tasks
+here call them on the firmware's attributes, and the compiled quiet slices
+(``axis_fw.quiet_cycle``, run by ``hil.quiet_run``) call the very same functions compiled on
+their packed state. A change to one of them changes both paths.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING, NamedTuple
 
 from axis_fw import pdo, reactions, stopping
 from axis_fw.commutation import field_angle
 from axis_fw.commutation import phase_demands as commutate
 from axis_fw.sdo_server import SdoServer
-from axis_fw.submodulation import D_ZERO, SMPV_TABLE, smpvs
+from axis_fw.sine_table import TABLE as SINE_ROM
+from axis_fw.submodulation import D_ZERO, SMPV_TABLE
 from protocol import messages as m
 from protocol.cia402 import DriveState, Mode, PowerStage
 from protocol.dictionary import DICTIONARY, Ix
@@ -26,7 +35,6 @@ if TYPE_CHECKING:
 
 #: 0x1006 = 0 ("not used", CiA 301): the cycle's timeouts assume the default period [us]
 _DEFAULT_PERIOD_US: int = int(DICTIONARY.entry(Ix.CYCLE_PERIOD).default_for(0))
-_ZERO_SET = SMPV_TABLE[D_ZERO]  #: 0 V on every SMPV (Table 5.2: 1024 >> 3, no residual)
 S = DriveState
 _DRIVE = PowerStage.DRIVE
 
@@ -92,16 +100,20 @@ def read_resolver(fw: AxisFirmware) -> None:
     fw.rrb[fw._rrb_i] = fw.board.rdc() & 0xFFFF
     fw._rrb_i = (fw._rrb_i + 1) & 3
 
-def process_readings(fw: AxisFirmware) -> None:
-    """Low-pass filter: mean of the resolver read buffer, unwrapped around the last position."""
-    ref = fw.position16
+def filter_readings(position: int, position16: int, rrb: Sequence[int]) -> tuple[int, int]:
+    """Low-pass filter: the mean of the resolver read buffer ``rrb`` [16-bit counts], unwrapped
+    around the last position; returns the new (position, position16) [counts]. Compiled in
+    ``quiet_cycle.run_slice`` (the read buffer as an array)."""
     acc = 0
-    for r in fw.rrb:
-        d = (r - ref) & 0xFFFF
+    for r in rrb:
+        d = (r - position16) & 0xFFFF
         acc += d - 65536 if d >= 32768 else d
-    step = int(round(acc / len(fw.rrb)))
-    fw.position += step
-    fw.position16 = (ref + step) & 0xFFFF
+    step = int(round(acc / len(rrb)))
+    return position + step, (position16 + step) & 0xFFFF
+
+def process_readings(fw: AxisFirmware) -> None:
+    """Low-pass filter of the resolver read buffer (:func:`filter_readings`)."""
+    fw.position, fw.position16 = filter_readings(fw.position, fw.position16, fw.rrb)
 
 def _decode(fw: AxisFirmware, can_id: int, data: bytes) -> m.Frame | None:
     try:
@@ -238,54 +250,82 @@ def commission_step(fw: AxisFirmware, cal: Calibrator) -> None:
             fw.calibrated = True
     fw.demand_request = 0
 
-def _check_following_error(fw: AxisFirmware) -> None:
-    err = int(round(fw.motion.target)) - fw.position
-    fw.following_error = err
-    cfg = config(fw)
-    window = cfg.following_window
+def following_error(target: float, position: int, window: int, since: int, now: int,
+                    timeout: int) -> tuple[int, int, bool]:
+    """The following-error check at tick ``now`` (0x6065 ``window`` [counts], 0xFFFFFFFF: off;
+    0x6066 ``timeout`` [ticks]): (the error [counts], the tick it has been outside the window
+    since, -1 inside, and whether it has lasted strictly longer than the timeout: the fault).
+    Compiled in ``quiet_cycle._application`` and ``quiet_cycle.refuses`` (which leaves a faulting
+    cycle to the Python tasks)."""
+    err = int(round(target)) - position
     if window == 0xFFFFFFFF or abs(err) <= window:
-        fw._following_since = -1
-        return
-    if fw._following_since < 0:
-        fw._following_since = fw.now
-    elif fw.now - fw._following_since > cfg.following_timeout:
+        return err, -1, False
+    if since < 0:
+        return err, now, False
+    return err, since, now - since > timeout
+
+def _check_following_error(fw: AxisFirmware) -> None:
+    """:func:`following_error` on the reference; the FOLLOWING_ERROR fault when it says so."""
+    cfg = config(fw)
+    err, fw._following_since, fault = following_error(
+        fw.motion.target, fw.position, cfg.following_window, fw._following_since, fw.now,
+        cfg.following_timeout)
+    fw.following_error = err
+    if fault:
         fw.fault_now(FaultCode.FOLLOWING_ERROR, err & 0xFFFFFFFF)
 
-def set_limits(fw: AxisFirmware) -> None:
-    """Demand limit, and position limits that stop runaway motion."""
-    u = fw.demand_request if fw.drive.power is _DRIVE else 0
-    cfg = config(fw)
-    lim = cfg.demand_limit
-    fw.demand_clipped = abs(u) > lim
-    if u > lim:
-        u = lim
-    elif u < -lim:
-        u = -lim
-    pmin, pmax, margin = cfg.soft_min, cfg.soft_max, cfg.danger_margin
-    pos = fw.position
-    fw.limit_active = False
-    if pos > pmax and u > 0 or pos < pmin and u < 0:
+def limit_demand(request: int, driving: bool, position: int, demand_limit: int, soft_min: int,
+                 soft_max: int, danger_margin: int) -> tuple[int, bool, bool, bool]:
+    """SetLimits on a demand [counts]: 0 unless the power stage drives, clipped to +-0x2001; 0 if
+    it would drive further past a soft limit (0x607D); returns (the demand applied, clipped, held
+    at a soft limit, past a soft limit by more than the margin 0x2002: Dangerflag). Compiled in
+    ``quiet_cycle._limits_and_phases``."""
+    u = request if driving else 0
+    clipped = abs(u) > demand_limit
+    if u > demand_limit:
+        u = demand_limit
+    elif u < -demand_limit:
+        u = -demand_limit
+    active = False
+    if position > soft_max and u > 0 or position < soft_min and u < 0:
         u = 0
-        fw.limit_active = True
-    if pos > pmax + margin or pos < pmin - margin:
+        active = True
+    danger = position > soft_max + danger_margin or position < soft_min - danger_margin
+    return u, clipped, active, danger
+
+def set_limits(fw: AxisFirmware) -> None:
+    """Demand limit, and position limits that stop runaway motion (:func:`limit_demand`)."""
+    cfg = config(fw)
+    u, fw.demand_clipped, fw.limit_active, danger = limit_demand(
+        fw.demand_request, fw.drive.power is _DRIVE, fw.position, cfg.demand_limit, cfg.soft_min,
+        cfg.soft_max, cfg.danger_margin)
+    if danger:
         fw.dangerflag = True
     fw.demand_applied = u
     fw.motion.ij.applied(float(u))
 
+def phase_codes(on: bool, fixed_angle: int, applied: int, position16: int, rot_offset: int,
+                cal_demand: int, demand_limit: int,
+                table: Sequence[int] = SINE_ROM) -> tuple[int, int, int]:
+    """PhaseDemands' three 11-bit phase codes: 0 V unless ``on`` (the stage drives and the outputs
+    are enabled); at a commissioning's ``fixed_angle`` (-1: none) the commissioning demand within
+    the demand limit, else the ``applied`` demand at the rotor's field angle (5.1.2). ``table``:
+    the sine ROM (an array in ``quiet_cycle._limits_and_phases``, which compiles this)."""
+    if not on:
+        return D_ZERO, D_ZERO, D_ZERO
+    if fixed_angle >= 0:
+        return commutate(min(cal_demand, demand_limit), fixed_angle, table)
+    return commutate(applied, field_angle(position16, rot_offset), table)
+
 def phase_demands(fw: AxisFirmware) -> None:
-    """Three phase demands from the demand and the field angle -> eight SMPVs each, into the SMB."""
-    back = fw._smb_back
-    if fw.drive.power is not _DRIVE or not fw.board.outputs_enabled:
-        back[0] = back[1] = back[2] = _ZERO_SET
-        return
+    """Three phase demands from the demand and the field angle -> eight SMPVs each, into the SMB
+    (:func:`phase_codes`; the SMPVs of a code: Table 5.2, ``SMPV_TABLE``)."""
     cfg = config(fw)
-    if fw._fixed_angle is not None:
-        angle = fw._fixed_angle
-        u = min(cfg.cal_demand, cfg.demand_limit)  # commissioning obeys the limit too
-    else:
-        angle = field_angle(fw.position16, cfg.rot_offset)
-        u = fw.demand_applied
-    da, db, dc = commutate(u, angle)
-    back[0] = smpvs(da)
-    back[1] = smpvs(db)
-    back[2] = smpvs(dc)
+    fixed = fw._fixed_angle
+    da, db, dc = phase_codes(fw.drive.power is _DRIVE and fw.board.outputs_enabled,
+                             -1 if fixed is None else fixed, fw.demand_applied, fw.position16,
+                             cfg.rot_offset, cfg.cal_demand, cfg.demand_limit)
+    back = fw._smb_back
+    back[0] = SMPV_TABLE[da]
+    back[1] = SMPV_TABLE[db]
+    back[2] = SMPV_TABLE[dc]

@@ -5,6 +5,12 @@
   start, demand clipping, the soft limit and Dangerflag, the following error counting up): the
   task table run tick by tick with the same four resolver readings leaves the same firmware state.
   A cycle that would fault on the following error is refused (the rig runs it tick by tick).
+* The boundaries, each with the outcome counted by hand on the reference too (so that a change to
+  the one implementation both paths share is caught): a demand at its limit and one past it, a
+  position at a soft limit and one past it, at the danger margin and one past it, a following
+  error at its window and one past it, a following error lasting exactly its timeout (quiet) and
+  one tick more (refused: the fault), a drive in FAULT, the last cycle of a settling window and
+  of the dwell limit (quiet), and the cycles that end them (refused).
 * A lockstep session with and without quiet cycles: the same CAN log byte for byte, and most
   cycles ran compiled (the session tests of ``tests/test_fast_paths.py`` compare it with the rig
   ticking every slice).
@@ -132,6 +138,9 @@ CASES: dict[str, Setup] = {
     "commissioning, first angle": _calibrating(0, 17),
     "commissioning, ramp": _calibrating(1, 300),
     "commissioning, a window begins": _calibrating(2, 450),
+    "commissioning, the last cycle of a window": _calibrating(1, 448),
+    "commissioning, the last cycle before the dwell limit": _calibrating(1, 11998),
+    "fault": lambda fw: setattr(fw.drive, "state", DriveState.FAULT),
 }
 
 
@@ -162,6 +171,115 @@ def test_a_cycle_that_faults_on_the_following_error_is_refused(setup: Setup) -> 
     ref = _firmware(setup, readings)
     ref.step(16)
     assert ref.fault is FaultCode.FOLLOWING_ERROR
+    fw = _firmware(setup, readings)
+    fi, ff = qc.pack(fw)
+    assert not _run_cycle(fi, ff, readings)
+
+
+def _store(**values: int) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        for key, value in values.items():
+            index, sub = {"limit": (Ix.DEMAND_LIMIT, 0), "soft_min": (Ix.SOFT_LIMITS, 1),
+                          "soft_max": (Ix.SOFT_LIMITS, 2), "margin": (Ix.DANGER_MARGIN, 0),
+                          "window": (Ix.FOLLOWING_WINDOW, 0)}[key]
+            fw.store.set(index, sub, value)
+    return setup
+
+
+def _held(target: float, **store: int) -> Setup:
+    """Profile position holding ``target`` (no cycloid): the following error is target - 30000."""
+    def setup(fw: AxisFirmware) -> None:
+        _enable(Mode.PROFILE_POSITION)(fw)
+        fw.motion.target = target
+        _store(**store)(fw)
+    return setup
+
+
+def _both(*setups: Setup) -> Setup:
+    def setup(fw: AxisFirmware) -> None:
+        for one in setups:
+            one(fw)
+    return setup
+
+
+#: name: (setup, what the reference must show after the cycle) at position 30000 throughout (all
+#: four readings 30000); each pair one step apart across a boundary of SPEC.md's limits.
+BOUNDARIES: dict[str, tuple[Setup, Callable[[AxisFirmware], bool]]] = {
+    "demand at its limit": (_both(_cyclic(3000), _store(limit=3000)),
+                            lambda fw: fw.demand_applied == 3000 and not fw.demand_clipped),
+    "demand one past its limit": (_both(_cyclic(3001), _store(limit=3000)),
+                                  lambda fw: fw.demand_applied == 3000 and fw.demand_clipped),
+    "demand at minus its limit": (_both(_cyclic(-3000), _store(limit=3000)),
+                                  lambda fw: fw.demand_applied == -3000 and not fw.demand_clipped),
+    "demand one past minus its limit": (_both(_cyclic(-3001), _store(limit=3000)),
+                                        lambda fw: fw.demand_applied == -3000 and fw.demand_clipped),
+    "at the upper soft limit": (_both(_cyclic(500), _store(soft_max=30000)),
+                                lambda fw: fw.demand_applied == 500 and not fw.limit_active),
+    "one past the upper soft limit": (_both(_cyclic(500), _store(soft_max=29999)),
+                                      lambda fw: fw.demand_applied == 0 and fw.limit_active),
+    "inward past the upper soft limit": (_both(_cyclic(-500), _store(soft_max=29999)),
+                                         lambda fw: fw.demand_applied == -500 and not fw.limit_active),
+    "at the lower soft limit": (_both(_cyclic(-500), _store(soft_min=30000)),
+                                lambda fw: fw.demand_applied == -500 and not fw.limit_active),
+    "one past the lower soft limit": (_both(_cyclic(-500), _store(soft_min=30001)),
+                                      lambda fw: fw.demand_applied == 0 and fw.limit_active),
+    "at the danger margin above": (_both(_cyclic(0), _store(soft_max=29900, margin=100)),
+                                   lambda fw: not fw.dangerflag),
+    "one past the danger margin above": (_both(_cyclic(0), _store(soft_max=29899, margin=100)),
+                                         lambda fw: fw.dangerflag),
+    "at the danger margin below": (_both(_cyclic(0), _store(soft_min=30100, margin=100)),
+                                   lambda fw: not fw.dangerflag),
+    "one past the danger margin below": (_both(_cyclic(0), _store(soft_min=30101, margin=100)),
+                                         lambda fw: fw.dangerflag),
+    "following error at its window": (_held(30050.0, window=50),
+                                      lambda fw: fw.following_error == 50
+                                      and fw._following_since == -1),
+    "following error one past its window": (_held(29949.0, window=50),
+                                            lambda fw: fw.following_error == -51
+                                            and fw._following_since == fw.now - 1),
+    "following error lasts exactly its timeout": (
+        _following_for(24), lambda fw: fw.fault is FaultCode.NONE and fw._following_since >= 0),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BOUNDARIES))
+def test_boundaries_compiled_and_task_table(name: str) -> None:
+    """Each boundary case is a quiet cycle; the task table run tick by tick shows the hand-counted
+    outcome, and the compiled cycle leaves the same firmware state."""
+    setup, outcome = BOUNDARIES[name]
+    readings = [30000] * 4
+    ref = _firmware(setup, readings)
+    assert qc.quiet_limit(ref) >= ref.now, "the case is a quiet cycle"
+    ref.step(16)
+    assert outcome(ref)
+    fw = _firmware(setup, readings)
+    fi, ff = qc.pack(fw)
+    assert _run_cycle(fi, ff, readings)
+    qc.unpack(fw, fi, ff)
+    assert _state(fw) == _state(ref)
+
+
+def _refused_cases() -> dict[str, tuple[Setup, Callable[[AxisFirmware], bool]]]:
+    from axis_fw.calibration import MAX_DWELL_CYCLES, SETTLE_WINDOW_CYCLES
+    return {
+        "a settling window ends": (_calibrating(1, SETTLE_WINDOW_CYCLES - 1),
+                                   lambda fw: fw.calibrator is not None
+                                   and fw.calibrator._prev_mean > -1e9),
+        "the dwell limit": (_calibrating(1, MAX_DWELL_CYCLES - 1),
+                            lambda fw: fw.fault is FaultCode.CALIBRATION_FAILED),
+    }
+
+
+@pytest.mark.parametrize("name", sorted(_refused_cases()))
+def test_the_end_of_a_commissioning_window_is_refused(name: str) -> None:
+    """The cycle that ends a settling window (its mean recorded) or reaches the dwell limit (the
+    CALIBRATION_FAILED fault) is left to the task table; the cycle before it is a quiet case of
+    ``CASES``."""
+    setup, outcome = _refused_cases()[name]
+    readings = [30000] * 4
+    ref = _firmware(setup, readings)
+    ref.step(16)
+    assert outcome(ref)
     fw = _firmware(setup, readings)
     fi, ff = qc.pack(fw)
     assert not _run_cycle(fi, ff, readings)

@@ -47,57 +47,7 @@ from dataclasses import dataclass
 
 from axis_fw.mailbox import MAILBOX_DEPTH
 from axis_fw.objects import ObjectStore
-from protocol.sdo import (
-    ABORT_BLOCK_SIZE,
-    ABORT_COMMAND,
-    ABORT_CRC,
-    ABORT_GENERAL,
-    ABORT_LENGTH,
-    ABORT_OUT_OF_MEMORY,
-    ABORT_READ_ONLY,
-    ABORT_SEQUENCE,
-    ABORT_TIMEOUT,
-    ABORT_TOGGLE,
-    BLOCK_ACK,
-    BLOCK_CRC_BIT,
-    BLOCK_END,
-    BLOCK_INITIATE,
-    BLOCK_LAST_BIT,
-    BLOCK_MAX_SEGMENTS,
-    BLOCK_SIZE_BIT,
-    BLOCK_START,
-    CCS_ABORT,
-    CCS_BLOCK_DOWNLOAD,
-    CCS_BLOCK_UPLOAD,
-    CCS_DOWNLOAD_SEGMENT,
-    CCS_INITIATE_DOWNLOAD,
-    CCS_INITIATE_UPLOAD,
-    CCS_UPLOAD_SEGMENT,
-    EXPEDITED_BIT,
-    LAST_SEGMENT_BIT,
-    MAX_SEGMENTED_BYTES,
-    SIZE_BIT,
-    TOGGLE_BIT,
-    SdoAbort,
-    abort_frame,
-    block_crc,
-    block_download_ack,
-    block_download_end_response,
-    block_download_initiate_response,
-    block_end_unused,
-    block_segment,
-    block_sub_command,
-    block_upload_end_response,
-    block_upload_initiate_response,
-    download_segment_response,
-    expedited_size,
-    head,
-    initiate_download_response,
-    initiate_upload_response,
-    specifier,
-    unused_bytes,
-    upload_segment_response,
-)
+from protocol import sdo
 
 SDO_RX_BASE = 0x600  #: requests arrive on this + node id
 SDO_TX_BASE = 0x580  #: responses leave on this + node id
@@ -201,35 +151,36 @@ class SdoServer:
         if b is not None and not b.upload and b.phase == "receiving" and data[0] != 0x80:
             self._on_block_segment(b, data, now)  # 0x80 (sequence number 0) is the client's abort
             return True
-        ccs = specifier(data[0])
-        if ccs in (CCS_DOWNLOAD_SEGMENT, CCS_UPLOAD_SEGMENT):
+        ccs = sdo.specifier(data[0])
+        if ccs in (sdo.CCS_DOWNLOAD_SEGMENT, sdo.CCS_UPLOAD_SEGMENT):
             self._on_segment(ccs, data, now)
-        elif ccs == CCS_ABORT:
+        elif ccs == sdo.CCS_ABORT:
             if self.busy:
                 self.stats.aborts_received += 1
             self._transfer = None
             self._block = None
-        elif ccs in (CCS_BLOCK_UPLOAD, CCS_BLOCK_DOWNLOAD) and block_sub_command(data[0]) != BLOCK_INITIATE:
+        elif (ccs in (sdo.CCS_BLOCK_UPLOAD, sdo.CCS_BLOCK_DOWNLOAD)
+              and sdo.block_sub_command(data[0]) != sdo.BLOCK_INITIATE):
             self._on_block_request(ccs, data, now)
         else:
             if self.busy:
                 self.stats.replaced += 1
                 self._transfer = None
                 self._block = None
-            _, index, subindex = head(data)
-            if ccs == CCS_INITIATE_UPLOAD:
+            _, index, subindex = sdo.head(data)
+            if ccs == sdo.CCS_INITIATE_UPLOAD:
                 self._guarded(index, subindex, lambda: self._initiate_upload(index, subindex, now))
-            elif ccs == CCS_INITIATE_DOWNLOAD:
+            elif ccs == sdo.CCS_INITIATE_DOWNLOAD:
                 self._guarded(index, subindex,
                               lambda: self._initiate_download(data, index, subindex, now))
-            elif ccs == CCS_BLOCK_UPLOAD:
+            elif ccs == sdo.CCS_BLOCK_UPLOAD:
                 self._guarded(index, subindex,
                               lambda: self._initiate_block_upload(data, index, subindex, now))
-            elif ccs == CCS_BLOCK_DOWNLOAD:
+            elif ccs == sdo.CCS_BLOCK_DOWNLOAD:
                 self._guarded(index, subindex,
                               lambda: self._initiate_block_download(data, index, subindex, now))
             else:  # 7, which CiA 301 does not define
-                self._abort(index, subindex, ABORT_COMMAND)
+                self._abort(index, subindex, sdo.ABORT_COMMAND)
         return True
 
     def poll(self, now: int) -> None:
@@ -242,20 +193,20 @@ class SdoServer:
             elif now - b.last_tick >= self.timeout_ticks:
                 self._block = None
                 self.stats.timeouts += 1
-                self._abort(b.index, b.subindex, ABORT_TIMEOUT)
+                self._abort(b.index, b.subindex, sdo.ABORT_TIMEOUT)
             return
         t = self._transfer
         if t is not None and now - t.last_tick >= self.timeout_ticks:
             self._transfer = None
             self.stats.timeouts += 1
-            self._abort(t.index, t.subindex, ABORT_TIMEOUT)
+            self._abort(t.index, t.subindex, sdo.ABORT_TIMEOUT)
 
     # -------------------------------------------------------------- initiate
     def _initiate_upload(self, index: int, subindex: int, now: int) -> None:
         value = self.store.sdo_read(index, subindex)
-        if len(value) > MAX_SEGMENTED_BYTES:
-            raise SdoAbort(ABORT_OUT_OF_MEMORY)
-        self._respond(initiate_upload_response(index, subindex, value))
+        if len(value) > sdo.MAX_SEGMENTED_BYTES:
+            raise sdo.SdoAbort(sdo.ABORT_OUT_OF_MEMORY)
+        self._respond(sdo.initiate_upload_response(index, subindex, value))
         if 0 < len(value) <= 4:
             self.stats.uploads += 1
         else:
@@ -263,81 +214,81 @@ class SdoServer:
 
     def _initiate_download(self, data: bytes, index: int, subindex: int, now: int) -> None:
         command = data[0]
-        if command & EXPEDITED_BIT:
-            if command & SIZE_BIT:
-                n = expedited_size(command)
+        if command & sdo.EXPEDITED_BIT:
+            if command & sdo.SIZE_BIT:
+                n = sdo.expedited_size(command)
             else:
                 n = min(self.store.entry(index, subindex).size_bytes, 4)
             self.store.sdo_write(index, subindex, data[4:4 + n])
             self.stats.downloads += 1
-            self._respond(initiate_download_response(index, subindex))
+            self._respond(sdo.initiate_download_response(index, subindex))
             return
         # segmented: refuse a missing or read-only object now rather than after the last segment;
         # the value's length against the object is the store's check, at the end
         entry = self.store.entry(index, subindex)
         if not entry.access.writable:
-            raise SdoAbort(ABORT_READ_ONLY)
+            raise sdo.SdoAbort(sdo.ABORT_READ_ONLY)
         size: int | None = None
-        if command & SIZE_BIT:
+        if command & sdo.SIZE_BIT:
             (size,) = struct.unpack_from("<I", data, 4)
-            if size > MAX_SEGMENTED_BYTES:
-                raise SdoAbort(ABORT_OUT_OF_MEMORY)
+            if size > sdo.MAX_SEGMENTED_BYTES:
+                raise sdo.SdoAbort(sdo.ABORT_OUT_OF_MEMORY)
         self._transfer = _Transfer(False, index, subindex, bytearray(), size, 0, now)
-        self._respond(initiate_download_response(index, subindex))
+        self._respond(sdo.initiate_download_response(index, subindex))
 
     def _initiate_block_upload(self, data: bytes, index: int, subindex: int, now: int) -> None:
         blksize, pst = data[4], data[5]
-        if not 1 <= blksize <= BLOCK_MAX_SEGMENTS:
-            raise SdoAbort(ABORT_BLOCK_SIZE)
+        if not 1 <= blksize <= sdo.BLOCK_MAX_SEGMENTS:
+            raise sdo.SdoAbort(sdo.ABORT_BLOCK_SIZE)
         value = self.store.sdo_read(index, subindex)
-        if len(value) > MAX_SEGMENTED_BYTES:
-            raise SdoAbort(ABORT_OUT_OF_MEMORY)
+        if len(value) > sdo.MAX_SEGMENTED_BYTES:
+            raise sdo.SdoAbort(sdo.ABORT_OUT_OF_MEMORY)
         if 0 < pst and len(value) <= pst:  # the protocol switch: answer as to a normal upload
             self._initiate_upload(index, subindex, now)
             return
         self._block = _Block(True, index, subindex, bytearray(value), len(value),
-                             bool(data[0] & BLOCK_CRC_BIT), blksize, "initiated", now)
-        self._respond(block_upload_initiate_response(index, subindex, len(value)))
+                             bool(data[0] & sdo.BLOCK_CRC_BIT), blksize, "initiated", now)
+        self._respond(sdo.block_upload_initiate_response(index, subindex, len(value)))
 
     def _initiate_block_download(self, data: bytes, index: int, subindex: int, now: int) -> None:
         entry = self.store.entry(index, subindex)
         if not entry.access.writable:
-            raise SdoAbort(ABORT_READ_ONLY)
+            raise sdo.SdoAbort(sdo.ABORT_READ_ONLY)
         size: int | None = None
-        if data[0] & BLOCK_SIZE_BIT:
+        if data[0] & sdo.BLOCK_SIZE_BIT:
             (size,) = struct.unpack_from("<I", data, 4)
-            if size > MAX_SEGMENTED_BYTES:
-                raise SdoAbort(ABORT_OUT_OF_MEMORY)
+            if size > sdo.MAX_SEGMENTED_BYTES:
+                raise sdo.SdoAbort(sdo.ABORT_OUT_OF_MEMORY)
         self._block = _Block(False, index, subindex, bytearray(), size,
-                             bool(data[0] & BLOCK_CRC_BIT), BLOCK_DOWNLOAD_BLKSIZE, "receiving", now)
-        self._respond(block_download_initiate_response(index, subindex, BLOCK_DOWNLOAD_BLKSIZE))
+                             bool(data[0] & sdo.BLOCK_CRC_BIT), BLOCK_DOWNLOAD_BLKSIZE, "receiving", now)
+        self._respond(sdo.block_download_initiate_response(index, subindex, BLOCK_DOWNLOAD_BLKSIZE))
 
     # -------------------------------------------------------------- block transfer
     def _on_block_request(self, ccs: int, data: bytes, now: int) -> None:
         """A block frame other than an initiate: upload start, ack, end; download end."""
         b = self._block
-        cs = block_sub_command(data[0])
+        cs = sdo.block_sub_command(data[0])
         if b is None:
-            self._abort(0, 0, ABORT_COMMAND)
+            self._abort(0, 0, sdo.ABORT_COMMAND)
             return
         b.last_tick = now
-        if ccs == CCS_BLOCK_UPLOAD and b.upload:
-            if cs == BLOCK_START and b.phase == "initiated":
+        if ccs == sdo.CCS_BLOCK_UPLOAD and b.upload:
+            if cs == sdo.BLOCK_START and b.phase == "initiated":
                 b.phase, b.start, b.seq = "sending", 0, 0
                 return
-            if cs == BLOCK_ACK and b.phase in ("sending", "ack"):
+            if cs == sdo.BLOCK_ACK and b.phase in ("sending", "ack"):
                 self._on_block_upload_ack(b, data[1], data[2])
                 return
-            if cs == BLOCK_END and b.phase == "done":
+            if cs == sdo.BLOCK_END and b.phase == "done":
                 self._block = None
                 self.stats.uploads += 1
                 self.stats.block_uploads += 1
                 return
-        elif ccs == CCS_BLOCK_DOWNLOAD and not b.upload and cs == BLOCK_END and b.phase == "end":
+        elif ccs == sdo.CCS_BLOCK_DOWNLOAD and not b.upload and cs == sdo.BLOCK_END and b.phase == "end":
             self._end_block_download(b, data)
             return
         self._block = None
-        self._abort(b.index, b.subindex, ABORT_COMMAND)
+        self._abort(b.index, b.subindex, sdo.ABORT_COMMAND)
 
     def _send_block_segments(self, b: _Block, now: int) -> None:
         """Up to BLOCK_UPLOAD_SEGMENTS_PER_POLL segments of the present sub-block."""
@@ -346,7 +297,7 @@ class SdoServer:
             b.seq += 1
             offset = b.start + 7 * (b.seq - 1)
             last = offset + 7 >= len(b.data)
-            self._respond(block_segment(b.seq, bytes(b.data[offset:offset + 7]), last))
+            self._respond(sdo.block_segment(b.seq, bytes(b.data[offset:offset + 7]), last))
             if last or b.seq == b.blksize:
                 b.phase = "ack"
                 return
@@ -355,7 +306,7 @@ class SdoServer:
         """The client's acknowledgement: go on after the last segment it has; end after the last."""
         if ackseq > b.seq:
             self._block = None
-            self._abort(b.index, b.subindex, ABORT_SEQUENCE)
+            self._abort(b.index, b.subindex, sdo.ABORT_SEQUENCE)
             return
         if ackseq < b.seq:
             self.stats.block_retransmits += 1
@@ -363,26 +314,26 @@ class SdoServer:
         if b.start >= 7 * b.segments:  # the last segment is confirmed
             unused = 7 * b.segments - len(b.data)
             b.phase = "done"
-            self._respond(block_upload_end_response(unused, block_crc(bytes(b.data)) if b.crc else 0))
+            self._respond(sdo.block_upload_end_response(unused, sdo.block_crc(bytes(b.data)) if b.crc else 0))
             return
-        if not 1 <= blksize <= BLOCK_MAX_SEGMENTS:
+        if not 1 <= blksize <= sdo.BLOCK_MAX_SEGMENTS:
             self._block = None
-            self._abort(b.index, b.subindex, ABORT_BLOCK_SIZE)
+            self._abort(b.index, b.subindex, sdo.ABORT_BLOCK_SIZE)
             return
         b.blksize, b.seq, b.phase = blksize, 0, "sending"
 
     def _on_block_segment(self, b: _Block, data: bytes, now: int) -> None:
         """One segment of a block download's sub-block; the acknowledgement at its end."""
         b.last_tick = now
-        seqno = data[0] & ~BLOCK_LAST_BIT & 0xFF
-        last = bool(data[0] & BLOCK_LAST_BIT)
+        seqno = data[0] & ~sdo.BLOCK_LAST_BIT & 0xFF
+        last = bool(data[0] & sdo.BLOCK_LAST_BIT)
         if not b.broken and seqno == b.seq + 1:
             b.data += data[1:8]
             b.seq = seqno
-            if len(b.data) > (MAX_SEGMENTED_BYTES if b.size is None else b.size) + 6:
+            if len(b.data) > (sdo.MAX_SEGMENTED_BYTES if b.size is None else b.size) + 6:
                 self._block = None
                 self._abort(b.index, b.subindex,
-                            ABORT_OUT_OF_MEMORY if b.size is None else ABORT_LENGTH)
+                            sdo.ABORT_OUT_OF_MEMORY if b.size is None else sdo.ABORT_LENGTH)
                 return
         else:
             b.broken = True
@@ -392,42 +343,42 @@ class SdoServer:
                 self.stats.block_retransmits += 1
             elif last:
                 b.phase = "end"
-            self._respond(block_download_ack(b.seq, BLOCK_DOWNLOAD_BLKSIZE))
+            self._respond(sdo.block_download_ack(b.seq, BLOCK_DOWNLOAD_BLKSIZE))
             b.seq, b.broken, b.blksize = 0, False, BLOCK_DOWNLOAD_BLKSIZE
 
     def _end_block_download(self, b: _Block, data: bytes) -> None:
         """The client's end: drop the unused bytes, check size and CRC, write the value."""
         self._block = None
-        unused = block_end_unused(data[0])
+        unused = sdo.block_end_unused(data[0])
         if unused > len(b.data):
-            self._abort(b.index, b.subindex, ABORT_LENGTH)
+            self._abort(b.index, b.subindex, sdo.ABORT_LENGTH)
             return
         value = bytes(b.data[:len(b.data) - unused])
         if b.size is not None and len(value) != b.size:
-            self._abort(b.index, b.subindex, ABORT_LENGTH)
+            self._abort(b.index, b.subindex, sdo.ABORT_LENGTH)
             return
-        if b.crc and struct.unpack_from("<H", data, 1)[0] != block_crc(value):
-            self._abort(b.index, b.subindex, ABORT_CRC)
+        if b.crc and struct.unpack_from("<H", data, 1)[0] != sdo.block_crc(value):
+            self._abort(b.index, b.subindex, sdo.ABORT_CRC)
             return
         if self._guarded(b.index, b.subindex, lambda: self.store.sdo_write(b.index, b.subindex, value)):
             self.stats.downloads += 1
             self.stats.block_downloads += 1
-            self._respond(block_download_end_response())
+            self._respond(sdo.block_download_end_response())
 
     # -------------------------------------------------------------- segments
     def _on_segment(self, ccs: int, data: bytes, now: int) -> None:
         t = self._transfer
         if t is None:
             b, self._block = self._block, None
-            self._abort(*((b.index, b.subindex) if b is not None else (0, 0)), ABORT_COMMAND)
+            self._abort(*((b.index, b.subindex) if b is not None else (0, 0)), sdo.ABORT_COMMAND)
             return
         self._transfer = None  # put back below if the transfer goes on
-        if t.upload != (ccs == CCS_UPLOAD_SEGMENT):
-            self._abort(t.index, t.subindex, ABORT_COMMAND)
+        if t.upload != (ccs == sdo.CCS_UPLOAD_SEGMENT):
+            self._abort(t.index, t.subindex, sdo.ABORT_COMMAND)
             return
-        toggle = 1 if data[0] & TOGGLE_BIT else 0
+        toggle = 1 if data[0] & sdo.TOGGLE_BIT else 0
         if toggle != t.toggle:
-            self._abort(t.index, t.subindex, ABORT_TOGGLE)
+            self._abort(t.index, t.subindex, sdo.ABORT_TOGGLE)
             return
         t.last_tick = now
         t.toggle ^= 1
@@ -435,36 +386,36 @@ class SdoServer:
             chunk = bytes(t.buffer[:7])
             del t.buffer[:7]
             last = not t.buffer
-            self._respond(upload_segment_response(toggle, chunk, last))
+            self._respond(sdo.upload_segment_response(toggle, chunk, last))
             if last:
                 self.stats.uploads += 1
             else:
                 self._transfer = t
             return
-        t.buffer += data[1:8 - unused_bytes(data[0])]
-        last = bool(data[0] & LAST_SEGMENT_BIT)
-        if len(t.buffer) > (MAX_SEGMENTED_BYTES if t.size is None else t.size):
+        t.buffer += data[1:8 - sdo.unused_bytes(data[0])]
+        last = bool(data[0] & sdo.LAST_SEGMENT_BIT)
+        if len(t.buffer) > (sdo.MAX_SEGMENTED_BYTES if t.size is None else t.size):
             self._abort(t.index, t.subindex,
-                        ABORT_OUT_OF_MEMORY if t.size is None else ABORT_LENGTH)
+                        sdo.ABORT_OUT_OF_MEMORY if t.size is None else sdo.ABORT_LENGTH)
             return
         if not last:
             self._transfer = t
-            self._respond(download_segment_response(toggle))
+            self._respond(sdo.download_segment_response(toggle))
             return
         if t.size is not None and len(t.buffer) != t.size:
-            self._abort(t.index, t.subindex, ABORT_LENGTH)
+            self._abort(t.index, t.subindex, sdo.ABORT_LENGTH)
             return
         if self._guarded(t.index, t.subindex,
                          lambda: self.store.sdo_write(t.index, t.subindex, bytes(t.buffer))):
             self.stats.downloads += 1
-            self._respond(download_segment_response(toggle))
+            self._respond(sdo.download_segment_response(toggle))
 
     # -------------------------------------------------------------- output
     def _guarded(self, index: int, subindex: int, action: Callable[[], None]) -> bool:
         """Run ``action``; a refusal (or any error) becomes an abort frame. True if it succeeded."""
         try:
             action()
-        except SdoAbort as exc:
+        except sdo.SdoAbort as exc:
             self._transfer = None
             self._block = None
             self._abort(index, subindex, exc.code)
@@ -472,13 +423,13 @@ class SdoServer:
         except Exception:  # a store hook failed: the node stays up, the client learns of it
             self._transfer = None
             self._block = None
-            self._abort(index, subindex, ABORT_GENERAL)
+            self._abort(index, subindex, sdo.ABORT_GENERAL)
             return False
         return True
 
     def _abort(self, index: int, subindex: int, code: int) -> None:
         self.stats.aborts_sent += 1
-        self._respond(abort_frame(index, subindex, code))
+        self._respond(sdo.abort_frame(index, subindex, code))
 
     def _respond(self, frame: bytes) -> None:
         self._send(self.tx_id, frame)

@@ -18,24 +18,10 @@ from canopen import objectdictionary as cod
 
 from axis_fw.objects import ObjectStore
 from axis_fw.sdo_server import SdoServer
+from protocol import sdo as codes
 from protocol.dictionary import DEVICE_NAME, DICTIONARY, Ix
 from protocol.od import Access, DataType, Entry, ObjectType
-from protocol.sdo import (
-    ABORT_COMMAND,
-    ABORT_DEVICE_STATE,
-    ABORT_LENGTH_HIGH,
-    ABORT_LENGTH_LOW,
-    ABORT_NO_OBJECT,
-    ABORT_NO_SUBINDEX,
-    ABORT_RANGE,
-    ABORT_RANGE_HIGH,
-    ABORT_RANGE_LOW,
-    ABORT_READ_ONLY,
-    ABORT_WRITE_ONLY,
-    SdoAbort,
-    initiate_download_request,
-    initiate_upload_response,
-)
+from protocol.sdo import SdoAbort, initiate_download_request, initiate_upload_response
 
 TIMEOUT_TICKS = 2400  #: 0.1 s of MSRC ticks
 
@@ -240,7 +226,7 @@ def test_write_only(dut: SdoServer, tx: Recorder) -> None:
 def test_hook_refusals(dut: SdoServer, tx: Recorder, store: ObjectStore) -> None:
     """A write hook's own abort passes through; any other error of a hook becomes 0x08000000."""
     def refuse(value: object) -> None:
-        raise SdoAbort(ABORT_DEVICE_STATE)
+        raise SdoAbort(codes.ABORT_DEVICE_STATE)
 
     def crash(value: object) -> None:
         raise RuntimeError("bug in a hook")
@@ -327,10 +313,12 @@ def test_malformed_frames(dut: SdoServer, tx: Recorder) -> None:
 
 def test_abort_codes_are_the_stores(store: ObjectStore) -> None:
     """The codes the scripts expect are the ones protocol.sdo names."""
-    assert (ABORT_NO_OBJECT, ABORT_NO_SUBINDEX, ABORT_READ_ONLY, ABORT_WRITE_ONLY) == (
-        0x06020000, 0x06090011, 0x06010002, 0x06010001)
-    assert (ABORT_RANGE, ABORT_RANGE_HIGH, ABORT_RANGE_LOW) == (0x06090030, 0x06090031, 0x06090032)
-    assert (ABORT_LENGTH_HIGH, ABORT_LENGTH_LOW, ABORT_COMMAND) == (0x06070012, 0x06070013, 0x05040001)
+    assert (codes.ABORT_NO_OBJECT, codes.ABORT_NO_SUBINDEX, codes.ABORT_READ_ONLY,
+            codes.ABORT_WRITE_ONLY) == (0x06020000, 0x06090011, 0x06010002, 0x06010001)
+    assert (codes.ABORT_RANGE, codes.ABORT_RANGE_HIGH,
+            codes.ABORT_RANGE_LOW) == (0x06090030, 0x06090031, 0x06090032)
+    assert (codes.ABORT_LENGTH_HIGH, codes.ABORT_LENGTH_LOW,
+            codes.ABORT_COMMAND) == (0x06070012, 0x06070013, 0x05040001)
 
 
 # ----------------------------------------------------------------------------- python-canopen

@@ -33,6 +33,7 @@ from typing import TYPE_CHECKING
 from axis_fw import tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.schedule import SLICE_TABLE
+from axis_fw.tasks import write_set
 from protocol.timing import SLICES_PER_CYCLE
 
 if TYPE_CHECKING:
@@ -153,10 +154,7 @@ def run_slices(fw: AxisFirmware, start: int, stop: int, base: int, mark: int,
         fw.now = base + s + 1
         fw.tc = tc
         if k >= 0:
-            f = fw._smb_front
-            msrc[0] = f[0][k]
-            msrc[1] = f[1][k]
-            msrc[2] = f[2][k]
+            write_set(msrc, fw._smb_front, k)
         for task in group:
             task()
         if len(tx) != n_tx:
@@ -170,10 +168,7 @@ def run_slices(fw: AxisFirmware, start: int, stop: int, base: int, mark: int,
                 return s + 1
             return _run_careful(fw, s + 1, stop, base, mark, (), dirty, marks)
     if k_end >= 0:
-        f = fw._smb_front
-        msrc[0] = f[0][k_end]
-        msrc[1] = f[1][k_end]
-        msrc[2] = f[2][k_end]
+        write_set(msrc, fw._smb_front, k_end)
     fw.now = base + stop
     fw.tc = stop & (SLICES_PER_CYCLE - 1)
     b.watchdog_count = WATCHDOG_TICKS
@@ -209,10 +204,7 @@ def _run_careful(fw: AxisFirmware, start: int, stop: int, base: int, mark: int,
             k = s >> 1
             if k == 0:
                 fw._smb_front, fw._smb_back = fw._smb_back, fw._smb_front
-            f = fw._smb_front
-            msrc[0] = f[0][k]
-            msrc[1] = f[1][k]
-            msrc[2] = f[2][k]
+            write_set(msrc, fw._smb_front, k)
         for task in group:
             task()
         if not s & 1 and (dirty or b.changes != mark):

@@ -491,7 +491,6 @@ def unpack(fw: AxisFirmware, fi: Any, ff: Any) -> None:
         put(fw, w[i])
     b = fw.board
     if not b.watchdog_tripped:
-        f = fw._smb_front
         k = ((v[TC] - 1) % SLICES_PER_CYCLE) >> 1  # the set the last Actuation wrote
-        b.msrc[0], b.msrc[1], b.msrc[2] = f[0][k], f[1][k], f[2][k]
+        tasks.write_set(b.msrc, fw._smb_front, k)
     b.watchdog_count = WATCHDOG_TICKS

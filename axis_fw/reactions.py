@@ -25,15 +25,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from axis_fw import stopping
-from protocol.cia402 import (
-    SWITCHING_ON,
-    TRANSITIONS,
-    DriveState,
-    Event,
-    Mode,
-    PowerStage,
-    command_of,
-)
+from protocol import cia402
+from protocol.cia402 import Event
 from protocol.dictionary import Ix
 from protocol.faults import FaultCode, latches
 from protocol.timing import TICK_HZ
@@ -41,7 +34,7 @@ from protocol.timing import TICK_HZ
 if TYPE_CHECKING:
     from axis_fw.firmware import AxisFirmware
 
-S = DriveState
+S = cia402.DriveState
 
 
 def initialise(fw: AxisFirmware) -> None:
@@ -56,8 +49,8 @@ def apply(fw: AxisFirmware, ev: Event) -> str | None:
     if number is None:
         return None
     after = fw.drive.state
-    fw.board.outputs_enabled = fw.drive.power is not PowerStage.OFF
-    if fw.drive.power is PowerStage.OFF:
+    fw.board.outputs_enabled = fw.drive.power is not cia402.PowerStage.OFF
+    if fw.drive.power is cia402.PowerStage.OFF:
         fw.stop = None
     if after is S.OPERATION_ENABLED:
         fw.motion.hold(float(fw.position), fw.ij_coeffs())
@@ -81,7 +74,7 @@ def controlword(fw: AxisFirmware, value: int) -> None:
     prev = device_control(fw, value)
     # profile position: bit 4 rising edge starts a move to 0x607A in 0x2030 ms
     if (value & 0x10 and not prev & 0x10 and d.state is S.OPERATION_ENABLED
-            and d.mode is Mode.PROFILE_POSITION and fw.stop is None):
+            and d.mode is cia402.Mode.PROFILE_POSITION and fw.stop is None):
         st = fw.store
         fw.motion.start(int(st.get(Ix.TARGET_POSITION)), int(st.get(Ix.MOVE_DURATION)), fw.now)
 
@@ -92,7 +85,7 @@ def device_control(fw: AxisFirmware, value: int) -> int:
     d = fw.drive
     prev = d.controlword
     d.controlword = value
-    ev = command_of(value, prev)
+    ev = cia402.command_of(value, prev)
     if ev is Event.FAULT_RESET and d.state is S.FAULT and fw.board.external_shutdown:
         ev = None  # the cause stands: the reset edge is spent, the fault stays
     if d.state is S.OPERATION_ENABLED and ev is not None:
@@ -109,9 +102,9 @@ def switches_on_outside_operational(fw: AxisFirmware, value: int) -> bool:
     (T3, T3+T4, T4): refused with 0x08000022 (issue 15 item 7; the other commands are acted on)."""
     if fw.nmt.operational:
         return False
-    ev = command_of(value, fw.drive.controlword)
-    hit = TRANSITIONS.get((fw.drive.state, ev)) if ev is not None else None
-    return hit is not None and hit[1] in SWITCHING_ON
+    ev = cia402.command_of(value, fw.drive.controlword)
+    hit = cia402.TRANSITIONS.get((fw.drive.state, ev)) if ev is not None else None
+    return hit is not None and hit[1] in cia402.SWITCHING_ON
 
 
 #: The transitions out of OPERATION ENABLED that brake first, and the option code that says so.

@@ -90,11 +90,14 @@ def actuation(fw: AxisFirmware) -> None:
         fw._smb_front, fw._smb_back = fw._smb_back, fw._smb_front
     if fw.board.watchdog_tripped:
         return
-    f = fw._smb_front
-    msrc = fw.board.msrc
-    msrc[0] = f[0][k]
-    msrc[1] = f[1][k]
-    msrc[2] = f[2][k]
+    write_set(fw.board.msrc, fw._smb_front, k)
+
+def write_set(msrc: list[int], front: list[tuple[int, ...]], k: int) -> None:
+    """Actuation's write: SMPV set ``k`` (0..7) of the ``front`` buffer's three phases to the MSRCs
+    (``axis_fw.batch`` and ``quiet_cycle.unpack`` write the same way)."""
+    msrc[0] = front[0][k]
+    msrc[1] = front[1][k]
+    msrc[2] = front[2][k]
 
 def read_resolver(fw: AxisFirmware) -> None:
     fw.rrb[fw._rrb_i] = fw.board.rdc() & 0xFFFF

@@ -70,7 +70,9 @@ def config(fw: AxisFirmware) -> CycleConfig:
 
 
 def safety(fw: AxisFirmware) -> None:
-    """Check Dangerflag / external shutdown / watchdog, then trigger the watchdog."""
+    """Check Dangerflag / external shutdown / watchdog, then trigger the watchdog. (Compiled
+    slices run only where it finds nothing: ``quiet_cycle.quiet_limit``; ``batch`` calls it
+    where a condition is set.)"""
     b = fw.board
     if b.watchdog_tripped and fw.fault is not FaultCode.WATCHDOG:
         fw.fault_now(FaultCode.WATCHDOG, 0)
@@ -83,7 +85,10 @@ def safety(fw: AxisFirmware) -> None:
         b.kick_watchdog()
 
 def actuation(fw: AxisFirmware) -> None:
-    """Write one set of three SMPVs (index = slice / 2) to the MSRCs."""
+    """Write one set of three SMPVs (index = slice / 2) to the MSRCs (:func:`write_set`); set 0
+    swaps the buffers first. Compiled: ``quiet_cycle.run_slice`` swaps the buffers' codes at
+    ``SWAP_SLICE``, the MSRCs follow in ``quiet_cycle.unpack`` and, for the plant,
+    ``hil.quiet_run._duties``; ``batch.run_slices`` inlines it."""
     i = fw.tc - 1 if fw.tc else 15  # tc already advanced by the sequencer
     k = i >> 1
     if k == 0:
@@ -100,6 +105,8 @@ def write_set(msrc: list[int], front: list[tuple[int, ...]], k: int) -> None:
     msrc[2] = front[2][k]
 
 def read_resolver(fw: AxisFirmware) -> None:
+    """One RDC reading into the read buffer (compiled: ``quiet_cycle.run_slice`` in
+    ``READ_SLICES``, the reading from ``hil.quiet_run``'s plant)."""
     fw.rrb[fw._rrb_i] = fw.board.rdc() & 0xFFFF
     fw._rrb_i = (fw._rrb_i + 1) & 3
 
@@ -115,7 +122,8 @@ def filter_readings(position: int, position16: int, rrb: Sequence[int]) -> tuple
     return position + step, (position16 + step) & 0xFFFF
 
 def process_readings(fw: AxisFirmware) -> None:
-    """Low-pass filter of the resolver read buffer (:func:`filter_readings`)."""
+    """Low-pass filter of the resolver read buffer (:func:`filter_readings`, which
+    ``quiet_cycle.run_slice`` runs compiled at ``PROCESS_SLICE``)."""
     fw.position, fw.position16 = filter_readings(fw.position, fw.position16, fw.rrb)
 
 def _decode(fw: AxisFirmware, can_id: int, data: bytes) -> m.Frame | None:
@@ -223,7 +231,11 @@ def stop_or_idle(fw: AxisFirmware) -> bool:
 
 
 def application(fw: AxisFirmware) -> None:
-    """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds."""
+    """Local IJ controller (Eq 5-4) on the cycloid (Eq 5-3), RotOffset commissioning, holds.
+    Compiled: ``quiet_cycle._application`` for profile position (``motion.profile_step`` and
+    :func:`following_error`), cyclic voltage, a commissioning cycle inside a settling window and
+    demand 0; a stop, a halt, a fault and a window's end stay here (``quiet_cycle.refuses``,
+    ``quiet_cycle._kind``)."""
     if stop_or_idle(fw):
         return
     d = fw.drive
@@ -240,7 +252,9 @@ def application(fw: AxisFirmware) -> None:
 
 def commission_step(fw: AxisFirmware, cal: Calibrator) -> None:
     """One cycle of RotOffset commissioning (appendix B): the fixed field angle, and at the end
-    RotOffset (the axis calibrated) or the CALIBRATION_FAILED fault."""
+    RotOffset (the axis calibrated) or the CALIBRATION_FAILED fault. (``Calibrator.update``'s
+    cycle inside a window is ``calibration.accumulate`` and ``ramp_angle``, which
+    ``quiet_cycle._application`` runs compiled.)"""
     cal.update(fw.position16)
     fw._fixed_angle = cal.angle16
     if cal.done:
@@ -297,7 +311,8 @@ def limit_demand(request: int, driving: bool, position: int, demand_limit: int, 
     return u, clipped, active, danger
 
 def set_limits(fw: AxisFirmware) -> None:
-    """Demand limit, and position limits that stop runaway motion (:func:`limit_demand`)."""
+    """Demand limit, and position limits that stop runaway motion (:func:`limit_demand`, which
+    ``quiet_cycle._set_limits`` runs compiled)."""
     cfg = config(fw)
     u, fw.demand_clipped, fw.limit_active, danger = limit_demand(
         fw.demand_request, fw.drive.power is _DRIVE, fw.position, cfg.demand_limit, cfg.soft_min,
@@ -322,7 +337,8 @@ def phase_codes(on: bool, fixed_angle: int, applied: int, position16: int, rot_o
 
 def phase_demands(fw: AxisFirmware) -> None:
     """Three phase demands from the demand and the field angle -> eight SMPVs each, into the SMB
-    (:func:`phase_codes`; the SMPVs of a code: Table 5.2, ``SMPV_TABLE``)."""
+    (:func:`phase_codes`, which ``quiet_cycle._phase_demands`` runs compiled; the SMPVs of a
+    code: Table 5.2, ``SMPV_TABLE``)."""
     cfg = config(fw)
     fixed = fw._fixed_angle
     da, db, dc = phase_codes(fw.drive.power is _DRIVE and fw.board.outputs_enabled,

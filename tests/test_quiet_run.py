@@ -339,6 +339,26 @@ def test_timers_bound_the_quiet_slices() -> None:
         assert last < tick <= last + 16
 
 
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_pack_then_unpack_changes_nothing_and_leaves_python_numbers(name: str) -> None:
+    """The declared layout round-trips: packing a firmware and writing the arrays back unchanged
+    leaves its state as it was, every value a python int, float, bool or None (no numpy scalar
+    reaches a frame)."""
+    fw = _firmware(CASES[name], [])
+    before = _state(fw)
+    fi, ff = qc.pack(fw)
+    assert fi.shape == (qc.N_FI,) and ff.shape == (qc.N_FF,)
+    qc.unpack(fw, fi, ff)
+    assert _state(fw) == before
+
+    def leaves(x: object) -> list[object]:
+        if isinstance(x, (list, tuple)):
+            return [y for v in x for y in leaves(v)]
+        return [x]
+    for value in leaves(_state(fw)[:-3]):
+        assert value is None or type(value) in (int, float, bool), (name, value, type(value))
+
+
 def test_smpv_codes_cover_the_buffers() -> None:
     """Every SMPV set the firmware writes has its 11-bit code (the buffers' compiled form)."""
     fw = AxisFirmware(1)

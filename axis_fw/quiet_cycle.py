@@ -33,8 +33,6 @@ list of fields (the index constant, where the firmware holds the value, how it i
 
 from __future__ import annotations
 
-import functools
-import operator
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -87,6 +85,8 @@ _ORDER = ("read_resolver", "process_readings", "application", "set_limits", "pha
 if any([t for t in _ORDER if t in group] != [t for t in group if t in _ORDER]
        for group in SLICE_TABLE):  # run_slice runs a slice's tasks in this order
     raise ImportError(f"axis_fw.quiet_cycle runs a slice's tasks in the order {_ORDER}")
+if RRB_SIZE != 4:  # run_slice hands ProcessReadings the read buffer as four numbers
+    raise ImportError("axis_fw.quiet_cycle reads a resolver read buffer of four")
 
 #: What Application does (``fi[KIND]``): demand 0, profile position, cyclic voltage, RotOffset
 #: commissioning.
@@ -100,6 +100,7 @@ _CAL_ANGLES: Any = np.array(CAL_ANGLES, dtype=np.int64)
 _CODE_OF = {t: d for d, t in enumerate(SMPV_TABLE)}  # SMPV set -> its 11-bit code
 _CODE_OF_ID = {id(t): d for d, t in enumerate(SMPV_TABLE)}  # the same by identity (no hashing)
 _NEVER = sys.maxsize // 4
+_DRIVE = PowerStage.DRIVE
 
 
 def _code_of(smpvs: tuple[int, ...]) -> int:
@@ -109,144 +110,115 @@ def _code_of(smpvs: tuple[int, ...]) -> int:
 
 
 # ---------------------------------------------------------------------------- the state layout
-Get = Callable[["AxisFirmware"], Any]
-Put = Callable[["AxisFirmware", Any], None]
-
-
 class Layout:
-    """The fields of one state array, in order: each read from the firmware by its getter, and
-    written back by its setter (none: the slices only read it). :meth:`field` gives the index."""
+    """The fields of one state array, in order, each one line: :meth:`field` takes the Python
+    expression that reads it from the firmware ``fw`` (or from the locals of :data:`PRELUDE`) and
+    the statement that writes the value ``{v}`` back (none: the slices only read it), and gives
+    the field's index. :func:`pack` and :func:`unpack` are generated from the layouts as one
+    function each (as ``dataclasses`` makes ``__init__``), as fast as written out by hand."""
 
     def __init__(self) -> None:
-        self.gets: list[Get] = []
-        self.puts: list[tuple[int, Put]] = []
+        self.reads: list[str] = []
+        self.writes: list[tuple[int, str]] = []
 
     def __len__(self) -> int:
-        return len(self.gets)
+        return len(self.reads)
 
-    def field(self, get: Get, put: Put | None = None) -> int:
-        self.gets.append(get)
-        if put is not None:
-            self.puts.append((len(self.gets) - 1, put))
-        return len(self.gets) - 1
+    def field(self, read: str, write: str | None = None) -> int:
+        self.reads.append(read)
+        if write is not None:
+            self.writes.append((len(self.reads) - 1, write))
+        return len(self.reads) - 1
 
-    def attr(self, path: str, write_back: Callable[[Any], Any] | None = None) -> int:
-        """The firmware's attribute at ``path`` (dotted), written back through ``write_back``
-        (``bool`` for a flag, ``int``/``float`` for a number) if given."""
-        if write_back is None:
-            return self.field(operator.attrgetter(path))
-        owner, _, name = path.rpartition(".")
-        of = operator.attrgetter(owner) if owner else None
-        conv = write_back
+    def attr(self, path: str, write_back: str = "{v}") -> int:
+        """The attribute at ``path``, written back as ``write_back`` (``bool({v})`` for a flag)."""
+        return self.field(path, f"{path} = {write_back}")
 
-        def put(fw: AxisFirmware, v: Any) -> None:
-            setattr(of(fw) if of else fw, name, conv(v))
-        return self.field(operator.attrgetter(path), put)
-
-    def items(self, n: int, get: Callable[[AxisFirmware, int], Any],
-              put: Callable[[AxisFirmware, int, Any], None]) -> int:
-        """``n`` fields in a row, item i read by ``get(fw, i)`` and written by ``put(fw, i, v)``;
-        the index of the first."""
-        first = len(self.gets)
-        for i in range(n):
-            self.field(functools.partial(_item_get, get, i), functools.partial(_item_put, put, i))
-        return first
+    def items(self, n: int, read: str, write: str) -> int:
+        """``n`` fields in a row, item ``{i}`` of ``read`` and ``write``; the first's index."""
+        return [self.field(read.format(i=i), write.format(i=i, v="{v}")) for i in range(n)][0]
 
 
-def _item_get(get: Callable[[AxisFirmware, int], Any], i: int, fw: AxisFirmware) -> Any:
-    return get(fw, i)
-
-
-def _item_put(put: Callable[[AxisFirmware, int, Any], None], i: int, fw: AxisFirmware,
-              v: Any) -> None:
-    put(fw, i, v)
-
-
-def _calibrating(fw: AxisFirmware, name: str, default: Any) -> Any:
-    cal = fw.calibrator
-    return default if cal is None else getattr(cal, name)
-
-
-def _to_calibrator(name: str) -> Put:
-    def put(fw: AxisFirmware, v: Any) -> None:
-        if fw.calibrator is not None:  # unchanged unless the slices commissioned
-            setattr(fw.calibrator, name, v)
-    return put
-
-
-def _end_cycloid(fw: AxisFirmware, running: int) -> None:
-    mot = fw.motion
-    if mot.cycloid is not None and not running:
-        mot.cycloid = None
-        mot.done = True
-
-
-def _cycloid(fw: AxisFirmware, name: str) -> float:
-    cyc = fw.motion.cycloid
-    return 0.0 if cyc is None else float(getattr(cyc, name))
-
-
-def _config(name: str) -> Get:
-    index = tasks.CycleConfig._fields.index(name)
-    return lambda fw: tasks.config(fw)[index]
-
+#: The locals the fields' expressions may use (both in :func:`pack` and :func:`unpack`).
+PRELUDE: tuple[str, ...] = ("cfg = tasks.config(fw)", "mot = fw.motion", "ij = mot.ij",
+                            "cyc = mot.cycloid", "cal = fw.calibrator")
 
 _fi = Layout()
-#: Index of each integer in ``fi`` (the firmware's attribute it holds, the tasks' name for it).
-NOW = _fi.attr("now", int)
-TC = _fi.attr("tc", int)
-POSITION = _fi.attr("position", int)
-POSITION16 = _fi.attr("position16", int)
-RRB = _fi.items(RRB_SIZE, lambda fw, i: fw.rrb[i], lambda fw, i, v: fw.rrb.__setitem__(i, v))
-RRB_I = _fi.attr("_rrb_i", int)
-KIND = _fi.field(lambda fw: _kind(fw))
-DRIVING = _fi.field(lambda fw: fw.drive.power is PowerStage.DRIVE)
-OUTPUTS = _fi.attr("board.outputs_enabled")
-VOLTAGE = _fi.attr("cyclic.voltage")
-REQUEST = _fi.attr("demand_request", int)
-APPLIED = _fi.attr("demand_applied", int)
-LIMIT_ACTIVE = _fi.attr("limit_active", bool)
-CLIPPED = _fi.attr("demand_clipped", bool)
-DANGER = _fi.attr("dangerflag", bool)
-FOLLOWING_ERROR = _fi.attr("following_error", int)
-FOLLOWING_SINCE = _fi.attr("_following_since", int)
-CYCLOID = _fi.field(lambda fw: fw.motion.cycloid is not None, _end_cycloid)
-START_TICK = _fi.attr("motion.start_tick")
-FRONT = _fi.items(3, lambda fw, p: _code_of(fw._smb_front[p]),
-                  lambda fw, p, v: fw._smb_front.__setitem__(p, SMPV_TABLE[v]))
-BACK = _fi.items(3, lambda fw, p: _code_of(fw._smb_back[p]),
-                 lambda fw, p, v: fw._smb_back.__setitem__(p, SMPV_TABLE[v]))
-DEMAND_LIMIT = _fi.field(_config("demand_limit"))
-SOFT_MIN = _fi.field(_config("soft_min"))
-SOFT_MAX = _fi.field(_config("soft_max"))
-MARGIN = _fi.field(_config("danger_margin"))
-ROT_OFFSET = _fi.field(_config("rot_offset"))
-WINDOW = _fi.field(_config("following_window"))
-FOLLOWING_TIMEOUT = _fi.field(_config("following_timeout"))
-CAL_DEMAND = _fi.field(_config("cal_demand"))
-CAL_STEP = _fi.field(lambda fw: _calibrating(fw, "step", 0))
-CAL_CYCLES = _fi.field(lambda fw: _calibrating(fw, "cycles", 0), _to_calibrator("cycles"))
-CAL_REF = _fi.field(lambda fw: _calibrating(fw, "_window_ref", 0), _to_calibrator("_window_ref"))
-#: commissioning's fixed field angle (``fw._fixed_angle``), -1 for none
-FIXED_ANGLE = _fi.field(lambda fw: -1 if fw._fixed_angle is None else fw._fixed_angle,
-                        lambda fw, v: setattr(fw, "_fixed_angle", None if v < 0 else v))
+#: Index of each integer in ``fi``, with where the firmware holds it.
+NOW = _fi.attr("fw.now")
+TC = _fi.attr("fw.tc")
+POSITION = _fi.attr("fw.position")
+POSITION16 = _fi.attr("fw.position16")
+RRB = _fi.items(RRB_SIZE, "fw.rrb[{i}]", "fw.rrb[{i}] = {v}")
+RRB_I = _fi.attr("fw._rrb_i")
+KIND = _fi.field("_kind(fw)")  # what Application does: KIND_ZERO ...
+DRIVING = _fi.field("fw.drive.power is _DRIVE")
+OUTPUTS = _fi.field("fw.board.outputs_enabled")
+VOLTAGE = _fi.field("fw.cyclic.voltage")
+REQUEST = _fi.attr("fw.demand_request")
+APPLIED = _fi.attr("fw.demand_applied")
+LIMIT_ACTIVE = _fi.attr("fw.limit_active", "bool({v})")
+CLIPPED = _fi.attr("fw.demand_clipped", "bool({v})")
+DANGER = _fi.attr("fw.dangerflag", "bool({v})")
+FOLLOWING_ERROR = _fi.attr("fw.following_error")
+FOLLOWING_SINCE = _fi.attr("fw._following_since")
+CYCLOID = _fi.field("cyc is not None", "if cyc is not None and not {v}: _end_cycloid(mot)")
+START_TICK = _fi.field("mot.start_tick")
+FRONT = _fi.items(3, "_code_of(fw._smb_front[{i}])", "fw._smb_front[{i}] = SMPV_TABLE[{v}]")
+BACK = _fi.items(3, "_code_of(fw._smb_back[{i}])", "fw._smb_back[{i}] = SMPV_TABLE[{v}]")
+DEMAND_LIMIT = _fi.field("cfg.demand_limit")
+SOFT_MIN = _fi.field("cfg.soft_min")
+SOFT_MAX = _fi.field("cfg.soft_max")
+MARGIN = _fi.field("cfg.danger_margin")
+ROT_OFFSET = _fi.field("cfg.rot_offset")
+WINDOW = _fi.field("cfg.following_window")
+FOLLOWING_TIMEOUT = _fi.field("cfg.following_timeout")
+CAL_DEMAND = _fi.field("cfg.cal_demand")
+CAL_STEP = _fi.field("0 if cal is None else cal.step")
+CAL_CYCLES = _fi.field("0 if cal is None else cal.cycles",
+                       "if cal is not None: cal.cycles = {v}")
+CAL_REF = _fi.field("0 if cal is None else cal._window_ref",
+                    "if cal is not None: cal._window_ref = {v}")
+FIXED_ANGLE = _fi.field("-1 if fw._fixed_angle is None else fw._fixed_angle",  # -1: none
+                        "fw._fixed_angle = None if {v} < 0 else {v}")
 N_FI = FI = len(_fi)
 
 _ff = Layout()
 #: Index of each float in ``ff``.
-TARGET = _ff.attr("motion.target", float)
-U_PREV = _ff.attr("motion.ij.u_prev", float)
-E1 = _ff.attr("motion.ij.e1", float)
-E2 = _ff.attr("motion.ij.e2", float)
-B1 = _ff.attr("motion.ij.coeffs.b1")
-A1 = _ff.attr("motion.ij.coeffs.a1")
-A2 = _ff.attr("motion.ij.coeffs.a2")
-A3 = _ff.attr("motion.ij.coeffs.a3")
-CYC_START = _ff.field(lambda fw: _cycloid(fw, "start"))
-CYC_DELTA = _ff.field(lambda fw: _cycloid(fw, "delta"))
-CYC_DURATION = _ff.field(lambda fw: _cycloid(fw, "duration_s"))
-CAL_SUM = _ff.field(lambda fw: _calibrating(fw, "_window_sum", 0.0), _to_calibrator("_window_sum"))
+TARGET = _ff.attr("mot.target")
+U_PREV = _ff.attr("ij.u_prev")
+E1 = _ff.attr("ij.e1")
+E2 = _ff.attr("ij.e2")
+B1 = _ff.field("ij.coeffs.b1")
+A1 = _ff.field("ij.coeffs.a1")
+A2 = _ff.field("ij.coeffs.a2")
+A3 = _ff.field("ij.coeffs.a3")
+CYC_START = _ff.field("0.0 if cyc is None else cyc.start")
+CYC_DELTA = _ff.field("0.0 if cyc is None else cyc.delta")
+CYC_DURATION = _ff.field("0.0 if cyc is None else cyc.duration_s")
+CAL_SUM = _ff.field("0.0 if cal is None else cal._window_sum",
+                    "if cal is not None: cal._window_sum = {v}")
 N_FF = FF = len(_ff)
+
+
+def _end_cycloid(mot: Any) -> None:
+    """The cycloid ended in the slices (``LocalMotion.update``)."""
+    mot.cycloid = None
+    mot.done = True
+
+
+def _generate(fi: Layout, ff: Layout) -> tuple[Callable[..., Any], Callable[..., None]]:
+    """``pack(fw)`` and ``write_back(fw, v, w)`` (v, w: the arrays as lists) from the layouts."""
+    pre = [f"    {line}" for line in PRELUDE]
+    src = ["def _layout_pack(fw):", *pre,
+           f"    return (np.array([{', '.join(fi.reads)}], dtype=np.int64),",
+           f"            np.array([{', '.join(ff.reads)}], dtype=np.float64))",
+           "def _layout_write_back(fw, v, w):", *pre,
+           *(f"    {write.format(v=f'v[{i}]')}" for i, write in fi.writes),
+           *(f"    {write.format(v=f'w[{i}]')}" for i, write in ff.writes)]
+    space = globals()  # the functions see this module's names, as if written here
+    exec(compile("\n".join(src), f"<{__name__} layout>", "exec"), space)  # noqa: S102
+    return space.pop("_layout_pack"), space.pop("_layout_write_back")
 
 
 # ---------------------------------------------------------------------------- compiled
@@ -364,8 +336,8 @@ def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
         fi[RRB + i] = reading & 0xFFFF
         fi[RRB_I] = (i + 1) % RRB_SIZE
     if s == PROCESS_SLICE:  # tasks.process_readings
-        fi[POSITION], fi[POSITION16] = tasks.filter_readings(fi[POSITION], fi[POSITION16],
-                                                             fi[RRB:RRB + RRB_SIZE])
+        fi[POSITION], fi[POSITION16] = tasks.filter_readings(
+            fi[POSITION], fi[POSITION16], (fi[RRB], fi[RRB + 1], fi[RRB + 2], fi[RRB + 3]))
     if s == APPLICATION_SLICE:
         _application(fi, ff, now)
     if s == LIMITS_SLICE:
@@ -473,24 +445,21 @@ def quiet_limit(fw: AxisFirmware) -> int:
 
 def pack(fw: AxisFirmware) -> tuple[Any, Any]:
     """The firmware's state for :func:`run_slice` (``quiet_limit`` >= its ``now``): every field of
-    the layout, read by its getter."""
-    fi = np.array([get(fw) for get in _fi.gets], dtype=np.int64)
-    ff = np.array([get(fw) for get in _ff.gets], dtype=np.float64)
-    return fi, ff
+    the layout, read as it says."""
+    return _pack(fw)
 
 
 def unpack(fw: AxisFirmware, fi: Any, ff: Any) -> None:
-    """Write back what :func:`run_slice` changed (every field with a setter, as python ints and
-    floats): the firmware after the slices run; then the MSRCs the last Actuation wrote and the
-    watchdog Safety kept reloaded."""
+    """Write back what :func:`run_slice` changed (every field the layout writes back, as python
+    ints and floats): the firmware after the slices run; then the MSRCs the last Actuation wrote
+    and the watchdog Safety kept reloaded."""
     v = fi.tolist()
-    for i, put in _fi.puts:
-        put(fw, v[i])
-    w = ff.tolist()
-    for i, put in _ff.puts:
-        put(fw, w[i])
+    _write_back(fw, v, ff.tolist())
     b = fw.board
     if not b.watchdog_tripped:
         k = ((v[TC] - 1) % SLICES_PER_CYCLE) >> 1  # the set the last Actuation wrote
         tasks.write_set(b.msrc, fw._smb_front, k)
     b.watchdog_count = WATCHDOG_TICKS
+
+
+_pack, _write_back = _generate(_fi, _ff)

@@ -6,7 +6,7 @@ candidate (:func:`axis_fw.commutation.offset_from_equilibrium`); the average of 
 (taken on the circle of one electrical period) is RotOffset.
 
 A cycle's step is plain functions (:func:`accumulate`, :func:`decides`, :func:`ramp_angle`) that
-:class:`Calibrator` runs, and that the compiled quiet slices (``axis_fw.quiet_cycle._calibrate``,
+:class:`Calibrator` runs, and that the compiled quiet slices (``axis_fw.quiet_cycle._application``,
 ``refuses``) run compiled.
 """
 

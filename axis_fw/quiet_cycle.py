@@ -166,14 +166,11 @@ CYCLOID = _fi.field("cyc is not None", "if cyc is not None and not {v}: _end_cyc
 START_TICK = _fi.field("mot.start_tick")
 FRONT = _fi.items(3, "_code_of(fw._smb_front[{i}])", "fw._smb_front[{i}] = SMPV_TABLE[{v}]")
 BACK = _fi.items(3, "_code_of(fw._smb_back[{i}])", "fw._smb_back[{i}] = SMPV_TABLE[{v}]")
-DEMAND_LIMIT = _fi.field("cfg.demand_limit")
-SOFT_MIN = _fi.field("cfg.soft_min")
-SOFT_MAX = _fi.field("cfg.soft_max")
-MARGIN = _fi.field("cfg.danger_margin")
-ROT_OFFSET = _fi.field("cfg.rot_offset")
-WINDOW = _fi.field("cfg.following_window")
-FOLLOWING_TIMEOUT = _fi.field("cfg.following_timeout")
-CAL_DEMAND = _fi.field("cfg.cal_demand")
+# the objects of tasks.CycleConfig the slices read
+DEMAND_LIMIT, SOFT_MIN, SOFT_MAX, MARGIN, ROT_OFFSET, WINDOW, FOLLOWING_TIMEOUT, CAL_DEMAND = (
+    _fi.field(f"cfg.{name}") for name in ("demand_limit", "soft_min", "soft_max", "danger_margin",
+                                          "rot_offset", "following_window", "following_timeout",
+                                          "cal_demand"))
 CAL_STEP = _fi.field("0 if cal is None else cal.step")
 CAL_CYCLES = _fi.field("0 if cal is None else cal.cycles",
                        "if cal is not None: cal.cycles = {v}")
@@ -189,13 +186,9 @@ TARGET = _ff.attr("mot.target")
 U_PREV = _ff.attr("ij.u_prev")
 E1 = _ff.attr("ij.e1")
 E2 = _ff.attr("ij.e2")
-B1 = _ff.field("ij.coeffs.b1")
-A1 = _ff.field("ij.coeffs.a1")
-A2 = _ff.field("ij.coeffs.a2")
-A3 = _ff.field("ij.coeffs.a3")
-CYC_START = _ff.field("0.0 if cyc is None else cyc.start")
-CYC_DELTA = _ff.field("0.0 if cyc is None else cyc.delta")
-CYC_DURATION = _ff.field("0.0 if cyc is None else cyc.duration_s")
+B1, A1, A2, A3 = (_ff.field(f"ij.coeffs.{c}") for c in ("b1", "a1", "a2", "a3"))  # Eq 5-4
+CYC_START, CYC_DELTA, CYC_DURATION = (  # the cycloid (Eq 5-3) running, if any
+    _ff.field(f"0.0 if cyc is None else cyc.{name}") for name in ("start", "delta", "duration_s"))
 CAL_SUM = _ff.field("0.0 if cal is None else cal._window_sum",
                     "if cal is not None: cal._window_sum = {v}")
 N_FF = FF = len(_ff)

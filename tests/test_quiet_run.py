@@ -202,35 +202,42 @@ def _both(*setups: Setup) -> Setup:
     return setup
 
 
+Boundary = tuple[Setup, Callable[[AxisFirmware], bool]]
+
+
+def _clip(voltage: int, applied: int, clipped: bool) -> Boundary:
+    """A cyclic demand against a demand limit of 3000: the demand applied, and whether clipped."""
+    return (_both(_cyclic(voltage), _store(limit=3000)),
+            lambda fw: fw.demand_applied == applied and fw.demand_clipped is clipped)
+
+
+def _soft(voltage: int, held: bool, **limits: int) -> Boundary:
+    """A cyclic demand at position 30000 against a soft limit: zeroed (held) or applied."""
+    return (_both(_cyclic(voltage), _store(**limits)),
+            lambda fw: fw.demand_applied == (0 if held else voltage) and fw.limit_active is held)
+
+
+def _danger(danger: bool, **limits: int) -> Boundary:
+    """Position 30000 against a soft limit with a danger margin of 100: Dangerflag or not."""
+    return (_both(_cyclic(0), _store(margin=100, **limits)), lambda fw: fw.dangerflag is danger)
+
+
 #: name: (setup, what the reference must show after the cycle) at position 30000 throughout (all
 #: four readings 30000); each pair one step apart across a boundary of SPEC.md's limits.
-BOUNDARIES: dict[str, tuple[Setup, Callable[[AxisFirmware], bool]]] = {
-    "demand at its limit": (_both(_cyclic(3000), _store(limit=3000)),
-                            lambda fw: fw.demand_applied == 3000 and not fw.demand_clipped),
-    "demand one past its limit": (_both(_cyclic(3001), _store(limit=3000)),
-                                  lambda fw: fw.demand_applied == 3000 and fw.demand_clipped),
-    "demand at minus its limit": (_both(_cyclic(-3000), _store(limit=3000)),
-                                  lambda fw: fw.demand_applied == -3000 and not fw.demand_clipped),
-    "demand one past minus its limit": (_both(_cyclic(-3001), _store(limit=3000)),
-                                        lambda fw: fw.demand_applied == -3000 and fw.demand_clipped),
-    "at the upper soft limit": (_both(_cyclic(500), _store(soft_max=30000)),
-                                lambda fw: fw.demand_applied == 500 and not fw.limit_active),
-    "one past the upper soft limit": (_both(_cyclic(500), _store(soft_max=29999)),
-                                      lambda fw: fw.demand_applied == 0 and fw.limit_active),
-    "inward past the upper soft limit": (_both(_cyclic(-500), _store(soft_max=29999)),
-                                         lambda fw: fw.demand_applied == -500 and not fw.limit_active),
-    "at the lower soft limit": (_both(_cyclic(-500), _store(soft_min=30000)),
-                                lambda fw: fw.demand_applied == -500 and not fw.limit_active),
-    "one past the lower soft limit": (_both(_cyclic(-500), _store(soft_min=30001)),
-                                      lambda fw: fw.demand_applied == 0 and fw.limit_active),
-    "at the danger margin above": (_both(_cyclic(0), _store(soft_max=29900, margin=100)),
-                                   lambda fw: not fw.dangerflag),
-    "one past the danger margin above": (_both(_cyclic(0), _store(soft_max=29899, margin=100)),
-                                         lambda fw: fw.dangerflag),
-    "at the danger margin below": (_both(_cyclic(0), _store(soft_min=30100, margin=100)),
-                                   lambda fw: not fw.dangerflag),
-    "one past the danger margin below": (_both(_cyclic(0), _store(soft_min=30101, margin=100)),
-                                         lambda fw: fw.dangerflag),
+BOUNDARIES: dict[str, Boundary] = {
+    "demand at its limit": _clip(3000, 3000, False),
+    "demand one past its limit": _clip(3001, 3000, True),
+    "demand at minus its limit": _clip(-3000, -3000, False),
+    "demand one past minus its limit": _clip(-3001, -3000, True),
+    "at the upper soft limit": _soft(500, False, soft_max=30000),
+    "one past the upper soft limit": _soft(500, True, soft_max=29999),
+    "inward past the upper soft limit": _soft(-500, False, soft_max=29999),
+    "at the lower soft limit": _soft(-500, False, soft_min=30000),
+    "one past the lower soft limit": _soft(-500, True, soft_min=30001),
+    "at the danger margin above": _danger(False, soft_max=29900),
+    "one past the danger margin above": _danger(True, soft_max=29899),
+    "at the danger margin below": _danger(False, soft_min=30100),
+    "one past the danger margin below": _danger(True, soft_min=30101),
     "following error at its window": (_held(30050.0, window=50),
                                       lambda fw: fw.following_error == 50
                                       and fw._following_since == -1),

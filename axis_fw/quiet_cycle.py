@@ -327,7 +327,7 @@ def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
     if is_read_slice(s):  # tasks.read_resolver
         i = fi[RRB_I]
         fi[RRB + i] = reading & 0xFFFF
-        fi[RRB_I] = (i + 1) % RRB_SIZE
+        fi[RRB_I] = (i + 1) & (RRB_SIZE - 1)
     if s == PROCESS_SLICE:  # tasks.process_readings
         fi[POSITION], fi[POSITION16] = tasks.filter_readings(
             fi[POSITION], fi[POSITION16], (fi[RRB], fi[RRB + 1], fi[RRB + 2], fi[RRB + 3]))
@@ -338,7 +338,7 @@ def run_slice(fi: Any, ff: Any, reading: int, sine: Any) -> bool:
     if s == PHASES_SLICE:
         _phase_demands(fi, sine)
     fi[NOW] = now
-    fi[TC] = (s + 1) % SLICES_PER_CYCLE
+    fi[TC] = (s + 1) & (SLICES_PER_CYCLE - 1)
     return True
 
 

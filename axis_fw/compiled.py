@@ -127,3 +127,12 @@ def jitable(fn: F) -> F:
     numbers that the Python tasks and the compiled quiet slices share (``axis_fw.quiet_cycle``)."""
     _JITABLE.add(id(fn))
     return cast(F, numba.extending.register_jitable(fn))
+
+
+def jitable_inline(fn: F) -> F:
+    """:func:`jitable`, and inlined by numba itself (``inline="always"``: in numba's IR, before
+    LLVM) into every compiled caller: for the plant's equations, which the RK4 kernel calls four
+    times per interval (``hil.plant.equations``)."""
+    _JITABLE.add(id(fn))
+    numba.extending.register_jitable(inline="always")(fn)
+    return fn

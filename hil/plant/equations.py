@@ -3,7 +3,7 @@
 Every function here is a plain Python function of floats (and of the constants ``k`` of
 ``Plant._init_fast``, by index). Python calls it as it is (``Plant._deriv``, ``Rig._check_stops``,
 the kernels with ``Plant(jit=False)``); numba compiles the very same function into the compiled
-callers, inlined (``numba.extending.register_jitable``: :data:`STATIC_JIT`, :data:`INDUCTIVE_JIT`,
+callers, inlined (``axis_fw.compiled.jitable_inline``: :data:`STATIC_JIT`, :data:`INDUCTIVE_JIT`,
 ``hil.quiet_run``). There is no second body anywhere, so a change here changes every path.
 The kernel and everything it inlines live in this one file because numba's on-disk cache of a
 compiled function is invalidated only by a change to the function's own file.
@@ -36,9 +36,7 @@ import os
 from collections.abc import Callable, MutableSequence, Sequence
 from typing import Any, TypeVar
 
-from numba.extending import register_jitable
-
-from axis_fw.compiled import njit
+from axis_fw.compiled import jitable_inline, njit
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -53,10 +51,9 @@ SEQ_STRIDE: int = 3
 OFF: tuple[float, float, float] = (-1.0, 0.0, 0.0)
 
 
-def shared(fn: F) -> F:
-    """``fn`` itself for Python callers; compiled and inlined into compiled callers."""
-    register_jitable(inline="always")(fn)
-    return fn
+#: ``fn`` itself for Python callers; compiled and inlined into compiled callers (the project's one
+#: way: ``axis_fw.compiled.jitable_inline``).
+shared = jitable_inline
 
 
 # ---------------------------------------------------------------------------------- hard stops

@@ -37,7 +37,8 @@ def test_the_cache_key_holds_the_sources_a_compiled_function_reaches() -> None:
                  "axis_fw/motion.py", "axis_fw/submodulation.py", "protocol/timing.py"):
         assert path in got, path
     run = _names(compiled.sources(hil.quiet_run.__name__))
-    assert {"hil/quiet_run.py", "hil/plant/fast.py", "axis_fw/tasks.py"} <= run
+    assert {"hil/quiet_run.py", "hil/plant/equations.py", "hil/plant/resolver.py",
+            "axis_fw/tasks.py"} <= run
     assert not any(p.startswith("hil/cli/") for p in run | got)
     assert "hil/rig.py" not in run  # imported for type checking only
 

@@ -76,19 +76,24 @@ def _rig_kw(cfg: SessionConfig) -> dict[str, Any]:
     return {} if cfg.profile in ("icddr", "none") else {"profile": cfg.profile}
 
 
+def chain(first: Callable[[can.Message], None] | None, then: Callable[[can.Message], None] | None
+          ) -> Callable[[can.Message], None] | None:
+    """One frame callback calling ``first``, then ``then`` (either may be None)."""
+    if first is None:
+        return then
+    if then is None:
+        return first
+
+    def both(msg: can.Message) -> None:
+        first(msg)
+        then(msg)
+    return both
+
+
 def log_listeners(log: can.Listener | None, tap: Callable[[can.Message], None] | None
                   ) -> Callable[[can.Message], None] | None:
     """One callback for the CAN log writer and the tap (either may be None)."""
-    if log is None:
-        return tap
-    write = log.on_message_received
-    if tap is None:
-        return write
-
-    def both(msg: can.Message) -> None:
-        write(msg)
-        tap(msg)
-    return both
+    return chain(None if log is None else log.on_message_received, tap)
 
 
 def run_session(cfg: SessionConfig, job: Callable[[Master, Rig | None], Awaitable[T]],

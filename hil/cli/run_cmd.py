@@ -15,7 +15,6 @@ import dataclasses
 import json
 import sys
 import time
-from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -37,7 +36,7 @@ from hil.cli.validate import bounded_float, bounded_int, output_dir, output_file
 from hil.physical import ROBOTS, RigParams
 from hil.report.status import StatusLine
 from hil.rig import Rig
-from hil.session import SessionConfig, run_session
+from hil.session import SessionConfig, chain, run_session
 from master import drives
 from master.experiment import Experiment, ExperimentConfig, MovementResult
 from master.master import Master
@@ -278,7 +277,7 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
         # every frame the log gets, kept: the ASC copy and --log are written from them, not
         # from the candump log read back
         frames: list[can.Message] = []
-        cfg = dataclasses.replace(cfg, tap=_and_then(cfg.tap, frames.append))
+        cfg = dataclasses.replace(cfg, tap=chain(cfg.tap, frames.append))
         status = StatusLine(sys.stderr, enabled=not args.quiet)
         outcome = run_chapter5_session(cfg, ch5, status)
         meta = {"robot": args.robot, "seed": args.seed, "fdc_model": args.fdc, "rate_hz": rate,
@@ -303,18 +302,6 @@ def run_chapter5(args: argparse.Namespace, params: RigParams) -> int:
     print(f"{v:.1f} s of robot time in {w:.1f} s ({v / w:.1f}x real time); report: "
           f"{out_dir / 'report.md'}")
     return 0
-
-
-def _and_then(first: Callable[[can.Message], None] | None, then: Callable[[can.Message], None]
-              ) -> Callable[[can.Message], None]:
-    """One frame listener calling ``first`` (if any), then ``then``."""
-    if first is None:
-        return then
-
-    def both(msg: can.Message) -> None:
-        first(msg)
-        then(msg)
-    return both
 
 
 #: said on stderr by ``--job movements`` on the as-built robot in this process

@@ -33,12 +33,17 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from hil.buses import node_buses
 from hil.physical import RigParams
-from hil.rig import Rig, axis_factory
 from protocol.timing import TICK_HZ
+
+if TYPE_CHECKING:
+    # the rig (the plant's compiled kernels, the firmware) is imported when a rig is served, not
+    # with ``hil``: every pytest run loads the package's plugin (hil.pytest_plugin), and every
+    # ``python -m hil`` command the package, most of them without serving anything
+    from hil.rig import Rig
 
 T = TypeVar("T")
 
@@ -119,6 +124,8 @@ def warm_up(params: RigParams | None = None, node_ids: Sequence[int] = (1, 2)) -
     private in-process channel, once per process and robot. Without it the served rig's first
     step compiles them while its clock stands at 0 for a second or more of wall time (tools facing
     it time out), then catches up in a burst."""
+    from hil.rig import Rig
+
     key = (repr(params), tuple(node_ids))
     if key in _warmed:
         return
@@ -135,6 +142,8 @@ def serve(interface: str = "virtual", channel: str | None = None, seed: int = 0,
     """Serve the emulated axes on ``interface``/``channel`` until the block ends; ``profile`` is
     "icddr" (the default) or "generic" (with its boot-up time and 402 transition latency [ms]).
     They answer as soon as this returns (the compiled kernels are loaded first: :func:`warm_up`)."""
+    from hil.rig import Rig, axis_factory
+
     axis_factory(profile, boot_ms, transition_ms)  # a bad value: ValueError before any bus opens
     warm_up(params, node_ids)
     with node_buses(interface, channel, len(node_ids)) as buses:

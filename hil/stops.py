@@ -24,6 +24,7 @@ from typing import Any
 from hil.clock import LockstepClock
 from hil.embedded_bus import EmbeddedBus
 from hil.faults import Injector
+from hil.parallel import map_spawned
 from hil.physical import RigParams
 from hil.rig import Rig
 from hil.scenario import _main, _Watch, parse
@@ -229,9 +230,17 @@ def spec_rows(runs: Sequence[StopRun]) -> list[str]:
     return rows
 
 
+def _run_pair(pair: tuple[str, str]) -> StopRun:
+    return run_stop(*pair)
+
+
 def run_all(triggers: Sequence[str] = tuple(TRIGGERS),
-            movements: Sequence[str] = ("I", "II", "III", "IV")) -> list[StopRun]:
-    return [run_stop(t, mv) for t in triggers for mv in movements]
+            movements: Sequence[str] = ("I", "II", "III", "IV"),
+            workers: int | None = None) -> list[StopRun]:
+    """:func:`run_stop` for every trigger on every movement, in that order; the runs are
+    independent lockstep runs, shared by ``workers`` processes (default
+    :func:`hil.parallel.workers`: two where a second core is free). The same runs either way."""
+    return map_spawned(_run_pair, [(t, mv) for t in triggers for mv in movements], workers)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

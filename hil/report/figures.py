@@ -11,7 +11,6 @@ thousand points, under two per pixel column: all of them are drawn."""
 from __future__ import annotations
 
 import multiprocessing
-import os
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from hil.parallel import workers
 from master.chapter5 import Chapter5Result
 from master.experiment import MovementResult
 from master.identify_over_can import RunData, samples_from_positions
@@ -239,22 +239,14 @@ def _draw(i: int) -> list[str]:
     return _JOBS[i]()
 
 
-def workers() -> int:
-    """Processes that draw the figures at once: two where the machine has a second core free
-    (load average below cores - 1) and can fork (the figures are independent; matplotlib draws in
-    one thread), else one: on a busy machine a second process only adds the fork's cost. The
-    figures are the same either way."""
-    cores = os.cpu_count() or 1
-    if cores < 2 or "fork" not in multiprocessing.get_all_start_methods():
-        return 1
-    return 2 if os.getloadavg()[0] < cores - 1 else 1
-
-
 def _draw_all(jobs: list[Callable[[], list[str]]]) -> list[str]:
     """Run ``jobs`` (each draws and saves figures, returning their file names) over
-    :func:`workers` forked processes; the file names in the order of the jobs."""
+    :func:`hil.parallel.workers` forked processes (two where a second core is free; matplotlib
+    draws in one thread, and the figures are independent: the same PNGs either way); the file
+    names in the order of the jobs. Forked, not spawned: the jobs are closures over the results,
+    which the children inherit (nothing is pickled but the index and the file names)."""
     global _JOBS
-    n = workers()
+    n = workers() if "fork" in multiprocessing.get_all_start_methods() else 1
     if n < 2 or len(jobs) < 2:
         return [name for job in jobs for name in job()]
     _JOBS = jobs

@@ -42,13 +42,13 @@ import numpy as np
 from axis_fw import batch, calibration, commutation, local_control, motion, sine_table, tasks
 from axis_fw.board import WATCHDOG_TICKS
 from axis_fw.calibration import CAL_ANGLES
-from axis_fw.compiled import jitable, njit, njit_inline
 from axis_fw.firmware import RRB_SIZE
 from axis_fw.schedule import SLICE_TABLE, slices_running
 from axis_fw.sine_table import TABLE as SINE_QUARTER
 from axis_fw.stopping import HALT_BIT
 from axis_fw.submodulation import SMPV_TABLE
 from protocol.cia402 import DriveState, Mode, PowerStage
+from protocol.compiled import jitable, njit, njit_inline
 from protocol.timing import SLICES_PER_CYCLE
 
 if TYPE_CHECKING:

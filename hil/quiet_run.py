@@ -31,9 +31,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from axis_fw import quiet_cycle as qc
-from axis_fw.compiled import njit, njit_inline
 from hil.plant.equations import INDUCTIVE_JIT, STATIC_JIT, contact_begins, stop_engaged
 from hil.plant.resolver import reading
+from protocol.compiled import njit, njit_inline
 from protocol.timing import TICK_S
 
 if TYPE_CHECKING:

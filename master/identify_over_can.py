@@ -37,6 +37,7 @@ from master.master import Master
 from master.models import Theta
 from protocol import messages as m
 from protocol.cia402 import Mode
+from protocol.compiled import jitable_inline, njit
 
 #: RDC counts per radian.
 COUNTS_PER_RAD: float = 65536 / (2 * math.pi)
@@ -76,60 +77,82 @@ def square_inputs(level: float, n: int, dt: float, phase: float) -> np.ndarray:
                      level * waveform("I", t, FREQS_HZ[1], -phase)], axis=1)
 
 
+@jitable_inline
+def _deriv(a1: float, a2: float, w1: float, w2: float, u1: float, u2: float, t1: float, t2: float,
+           t3: float, t4: float, t5: float, t13: float) -> tuple[float, float]:
+    """The accelerations (acc1, acc2) [rad/s²] of Eq 2-65 (errata 1): r1 = u1 + Θ2 S W2² - Θ4 W1,
+    r2 = u2 - Θ2 S W1² - Θ5 W2, m12 = Θ2 C, det = Θ1Θ3 - m12² (``t13``), acc1 = (Θ3 r1 - m12 r2)/det,
+    acc2 = (Θ1 r2 - m12 r1)/det (S, C of A2 - A1)."""
+    d = a2 - a1
+    C = math.cos(d)
+    S = math.sin(d)
+    m12 = t2 * C
+    det = t13 - m12 * m12
+    r1 = (u1 + (t2 * S) * (w2 * w2)) - t4 * w1
+    r2 = (u2 - (t2 * S) * (w1 * w1)) - t5 * w2
+    return (t3 * r1 - m12 * r2) / det, (t1 * r2 - m12 * r1) / det
+
+
+@njit
+def _simulate_runs(th: np.ndarray, U: np.ndarray, dt: float, substeps: int, out: np.ndarray
+                   ) -> None:
+    """:func:`simulate`'s RK4 into ``out`` (batch, n+1, 2): run b with Θ ``th[b]`` (Θ1..Θ5) and
+    inputs ``U[b]`` (n, 2)."""
+    h = dt / substeps
+    half_h = 0.5 * h
+    sixth_h = h / 6
+    for b in range(U.shape[0]):
+        t1, t2, t3, t4, t5 = th[b, 0], th[b, 1], th[b, 2], th[b, 3], th[b, 4]
+        t13 = t1 * t3
+        a1 = 0.0
+        a2 = 0.0
+        w1 = 0.0
+        w2 = 0.0
+        out[b, 0, 0] = 0.0
+        out[b, 0, 1] = 0.0
+        for k in range(U.shape[1]):
+            u1 = U[b, k, 0]
+            u2 = U[b, k, 1]
+            for _ in range(substeps):
+                k1a, k1b = _deriv(a1, a2, w1, w2, u1, u2, t1, t2, t3, t4, t5, t13)
+                k1w1, k1w2 = w1, w2
+                b1, b2 = a1 + half_h * k1w1, a2 + half_h * k1w2
+                v1, v2 = w1 + half_h * k1a, w2 + half_h * k1b
+                k2a, k2b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
+                k2w1, k2w2 = v1, v2
+                b1, b2 = a1 + half_h * k2w1, a2 + half_h * k2w2
+                v1, v2 = w1 + half_h * k2a, w2 + half_h * k2b
+                k3a, k3b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
+                k3w1, k3w2 = v1, v2
+                b1, b2 = a1 + h * k3w1, a2 + h * k3w2
+                v1, v2 = w1 + h * k3a, w2 + h * k3b
+                k4a, k4b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
+                k4w1, k4w2 = v1, v2
+                a1 = a1 + sixth_h * (k1w1 + 2 * k2w1 + 2 * k3w1 + k4w1)
+                a2 = a2 + sixth_h * (k1w2 + 2 * k2w2 + 2 * k3w2 + k4w2)
+                w1 = w1 + sixth_h * (k1a + 2 * k2a + 2 * k3a + k4a)
+                w2 = w2 + sixth_h * (k1b + 2 * k2b + 2 * k3b + k4b)
+            out[b, k + 1, 0] = a1
+            out[b, k + 1, 1] = a2
+
+
 def simulate(theta: Theta | Sequence[Theta], U: np.ndarray, dt: float, substeps: int = 4
              ) -> np.ndarray:
     """Angles (batch, n+1, 2) [rad] of Eq 2-65 (errata 1) from rest at (0, 0) under inputs ``U``
     (batch, n, 2) held over each sample; RK4 with ``substeps`` steps per sample. ``theta``: one Θ
     for every run of the batch, or one per run (then ``U`` may be (n, 2), the same inputs for all).
-
-    Vectorised over the batch, with the state held as rows (A1, A2, W1, W2) of one (4, batch)
-    array: each step is a few dozen NumPy operations on the whole batch, whose results are those
-    of the same operations run by run (elementwise IEEE arithmetic in the same order)."""
+    Compiled (``protocol.compiled``): the chapter-5 job simulates 24 phase candidates before each
+    identification run."""
     thetas = [theta] if isinstance(theta, Theta) else list(theta)
     if U.ndim == 2:
-        U = np.broadcast_to(U[None], (len(thetas), *U.shape)) if len(thetas) > 1 else U[None]
+        U = np.broadcast_to(U[None], (len(thetas), *U.shape))
     b, n, _ = U.shape
     if len(thetas) not in (1, b):
         raise ValueError(f"need one Θ or one per run ({b}), got {len(thetas)}")
-    # Θ1..Θ5 as scalars (one Θ) or (batch,) arrays (one per run)
-    t1, t2, t3, t4, t5 = (np.array(v) if len(thetas) > 1 else v[0]
-                          for v in zip(*((th.t1, th.t2, th.t3, th.t4, th.t5) for th in thetas)))
-    t13 = t1 * t3
-    # the two joints' equations side by side, as rows of (2, batch) arrays
-    t3_t1 = np.array([np.broadcast_to(t3, (b,)), np.broadcast_to(t1, (b,))])
-    t4_t5 = np.array([np.broadcast_to(t4, (b,)), np.broadcast_to(t5, (b,))])
-    plus_minus = np.array([[1.0], [-1.0]])  # r1 = u1 + ..., r2 = u2 - ... (exact: a sign)
-    Ut = np.ascontiguousarray(U.transpose(1, 2, 0))  # (n, 2, batch): each sample's inputs
-    x = np.zeros((4, b))  # rows A1, A2, W1, W2
+    th = np.array([[t.t1, t.t2, t.t3, t.t4, t.t5] for t in thetas], dtype=np.float64)
     out = np.empty((b, n + 1, 2))
-    out[:, 0] = 0.0
-    h = dt / substeps
-    half_h, sixth_h = 0.5 * h, h / 6
-
-    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """dx/dt of Eq 2-65: (W1, W2, acc1, acc2) with
-        r1 = u1 + Θ2 S W2² - Θ4 W1, r2 = u2 - Θ2 S W1² - Θ5 W2, m12 = Θ2 C, det = Θ1Θ3 - m12²,
-        acc1 = (Θ3 r1 - m12 r2)/det, acc2 = (Θ1 r2 - m12 r1)/det (S, C of A2 - A1)."""
-        w = x[2:]
-        d = x[1] - x[0]
-        C, S = np.cos(d), np.sin(d)
-        m12 = t2 * C
-        det = t13 - m12 * m12
-        r = (u + plus_minus * ((t2 * S) * (w * w)[::-1])) - t4_t5 * w  # rows r1, r2
-        dx = np.empty_like(x)
-        dx[:2] = w
-        np.divide(t3_t1 * r - m12 * r[::-1], det, out=dx[2:])
-        return dx
-
-    for k in range(n):
-        u = Ut[k]
-        for _ in range(substeps):
-            k1 = f(x, u)
-            k2 = f(x + half_h * k1, u)
-            k3 = f(x + half_h * k2, u)
-            k4 = f(x + h * k3, u)
-            x = x + sixth_h * (k1 + 2 * k2 + 2 * k3 + k4)
-        out[:, k + 1] = x[:2].T
+    _simulate_runs(np.ascontiguousarray(np.broadcast_to(th, (b, 5))),
+                   np.ascontiguousarray(U, dtype=np.float64), float(dt), int(substeps), out)
     return out
 
 

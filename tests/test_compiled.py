@@ -1,12 +1,13 @@
-"""``axis_fw.compiled``: the functions the Python tasks and the compiled quiet slices share, and
+"""``protocol.compiled``: the functions the Python tasks and the compiled quiet slices share, and
 the numba cache keyed by every source a compiled function may reach."""
 
 from __future__ import annotations
 
 import os
 
-from axis_fw import calibration, commutation, compiled, local_control, motion, sine_table, tasks
+from axis_fw import calibration, commutation, local_control, motion, sine_table, tasks
 from axis_fw import quiet_cycle as qc
+from protocol import compiled
 
 
 def _names(paths: list[str]) -> set[str]:

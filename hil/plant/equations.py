@@ -3,7 +3,7 @@
 Every function here is a plain Python function of floats (and of the constants ``k`` of
 ``Plant._init_fast``, by index). Python calls it as it is (``Plant._deriv``, ``Rig._check_stops``,
 the kernels with ``Plant(jit=False)``); numba compiles the very same function into the compiled
-callers, inlined (``axis_fw.compiled.jitable_inline``: :data:`STATIC_JIT`, :data:`INDUCTIVE_JIT`,
+callers, inlined (``protocol.compiled.jitable_inline``: :data:`STATIC_JIT`, :data:`INDUCTIVE_JIT`,
 ``hil.quiet_run``). There is no second body anywhere, so a change here changes every path.
 The kernel and everything it inlines live in this one file because numba's on-disk cache of a
 compiled function is invalidated only by a change to the function's own file.
@@ -36,7 +36,7 @@ import os
 from collections.abc import Callable, MutableSequence, Sequence
 from typing import Any, TypeVar
 
-from axis_fw.compiled import jitable_inline, njit
+from protocol.compiled import jitable_inline, njit
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -52,7 +52,7 @@ OFF: tuple[float, float, float] = (-1.0, 0.0, 0.0)
 
 
 #: ``fn`` itself for Python callers; compiled and inlined into compiled callers (the project's one
-#: way: ``axis_fw.compiled.jitable_inline``).
+#: way: ``protocol.compiled.jitable_inline``).
 shared = jitable_inline
 
 
@@ -312,7 +312,7 @@ def jit_available() -> bool:
     return True
 
 
-#: The kernels compiled by numba (on first call; ``axis_fw.compiled.njit``): what the plant uses
+#: The kernels compiled by numba (on first call; ``protocol.compiled.njit``): what the plant uses
 #: unless HIL_PLANT_JIT=0, and what ``hil.quiet_run`` calls inside its compiled cycles.
 STATIC_JIT: Kernel = njit(static_kernel)
 INDUCTIVE_JIT: Kernel = njit(inductive_kernel)

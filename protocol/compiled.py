@@ -1,5 +1,7 @@
 """The one way this project compiles a function with numba: ``njit(fn)``, cached on disk where
-that is possible; and ``jitable(fn)``, a plain function that compiled functions may call.
+that is possible; and ``jitable(fn)``, a plain function that compiled functions may call. It lives
+in ``protocol``, which every package may import: the firmware's quiet slices, the plant's kernels
+and the master's model of the arm (``master.identify_over_can.simulate``) use it.
 
 numba's on-disk cache needs a writable place: the package's ``__pycache__`` or NUMBA_CACHE_DIR.
 On a read-only tree (the CI's VM mounts the host read-only) numba refuses ``cache=True`` outright,
@@ -29,7 +31,7 @@ from numba.core.registry import CPUDispatcher
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-#: The tree whose modules count as sources (the folder holding ``axis_fw``).
+#: The tree whose modules count as sources (the folder holding ``protocol``).
 _ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 _JITABLE: set[int] = set()  # id() of every function given to :func:`jitable`
 

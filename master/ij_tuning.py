@@ -112,6 +112,9 @@ async def trial(mst: Master, nodes: tuple[int, int], joint: int, start_rad: floa
     await mst.move(nodes[joint], int(round(target_rad * COUNTS_PER_RAD)),
                    int(round(TRIAL_S * 1000)), start_counter=counter)
     n = int(round((TRIAL_S + SETTLE_S) / mst.period_s))
+    # the reference at every SYNC of the trial, at once (Eq 5-3)
+    refs = cycloid(np.arange(n + 1) * mst.period_s, start_rad, target_rad - start_rad,
+                   TRIAL_S)[0].tolist()
     err = 0.0
     exc = 0.0
     ref0 = None
@@ -120,8 +123,7 @@ async def trial(mst: Master, nodes: tuple[int, int], joint: int, start_rad: floa
         a = [(mst.axes[nid].position or 0) / COUNTS_PER_RAD for nid in nodes]
         if ref0 is None:
             ref0 = a[other]
-        ref = float(cycloid(k * mst.period_s, start_rad, target_rad - start_rad, TRIAL_S)[0])
-        err = max(err, abs(math.degrees(ref - a[joint])))
+        err = max(err, abs(math.degrees(refs[k] - a[joint])))
         exc = max(exc, abs(math.degrees(a[other] - ref0)))
         await mst.end_of_period()
     return err, exc

@@ -51,6 +51,9 @@ from protocol.timing import TICK_HZ
 
 #: The longest request line accepted [bytes].
 MAX_REQUEST_BYTES: int = 4096
+#: After answering, the server reads and drops at most this much more from the client before it
+#: closes (a graceful close: :meth:`_Handler._close_gracefully`) [bytes]
+DRAIN_BYTES: int = 1 << 20
 #: How long a request waits for the rig's loop to apply it [s of wall time].
 APPLY_TIMEOUT_S: float = 10.0
 COMMANDS = ("inject", "clear", "state")
@@ -237,8 +240,20 @@ class _Handler(socketserver.StreamRequestHandler):
         self.server.answered += 1
         try:
             self.wfile.write((json.dumps(answer) + "\n").encode("utf-8"))
+            self.wfile.flush()
+            self._close_gracefully()
         except OSError:
             pass
+
+    def _close_gracefully(self) -> None:
+        """End the answer (FIN), then read what the client still sends until it closes (at most
+        :data:`DRAIN_BYTES`, within the connection's timeout): a socket closed with unread bytes
+        (the rest of an over-long line) resets the connection, and the client could lose the
+        answer it was sent."""
+        self.connection.shutdown(socket.SHUT_WR)
+        left = DRAIN_BYTES
+        while left > 0 and (chunk := self.connection.recv(min(left, 65536))):
+            left -= len(chunk)
 
 
 class ControlServer(socketserver.ThreadingTCPServer):

@@ -308,3 +308,16 @@ def test_rig_cli_logs_injections_in_its_output_and_json(tmp_path: Path,
     (ev,) = doc["injections"]
     assert ev["fault"] == {"kind": "stall", "nodes": [2], "duration_ms": 1}
     assert f"rig: t={ev['time_s']:.6f} s inject stall nodes=[2] duration_ms=1" in err
+
+
+def test_an_over_long_request_is_answered_every_time() -> None:
+    """The server answers an over-long line, then reads the rest before it closes: closed with
+    those bytes unread, the connection would reset and the client lose the answer (before, 11 in
+    300 such requests here ended in ENOTCONN or ECONNRESET)."""
+    srv = ControlServer(None, "127.0.0.1", 0).start()  # type: ignore[arg-type]  # refused before use
+    try:
+        for _ in range(200):
+            answer = json.loads(raw(srv.address[1], b"x" * 10_000 + b"\n"))
+            assert answer["ok"] is False and "at most 4096 bytes" in answer["error"]
+    finally:
+        srv.stop()

@@ -316,7 +316,7 @@ def test_an_over_long_request_is_answered_every_time() -> None:
     300 such requests here ended in ENOTCONN or ECONNRESET)."""
     srv = ControlServer(None, "127.0.0.1", 0).start()  # type: ignore[arg-type]  # refused before use
     try:
-        for _ in range(200):
+        for _ in range(400):  # 11 in 300 lost before: all 400 kept by chance about once in 10^6
             answer = json.loads(raw(srv.address[1], b"x" * 10_000 + b"\n"))
             assert answer["ok"] is False and "at most 4096 bytes" in answer["error"]
     finally:

@@ -4,7 +4,9 @@ CANopen on the wire: CiA 301 communication and CiA 402 drive control. ``dictiona
 object dictionary (data model in ``od``); ``generate`` writes the EDS (``icddr_axis.eds``) and the
 DBC (``icddr.dbc``) from it; ``messages`` is the typed frame layer over the DBC; ``sdo``, ``cia402``
 and ``states`` hold the services' codes and tables; ``SPEC.md`` describes frames, timing, states and
-faults.
+faults. ``compiled`` is not the contract but lives here for the layering: the project's one way to
+compile with numba, which the firmware, the master (its identification model) and the rig share,
+and ``protocol`` is the one package both sides may import.
 """
 
 from protocol.errors import (

@@ -14,7 +14,7 @@ from __future__ import annotations
 import heapq
 import queue
 import sys
-from collections import deque
+from collections import OrderedDict, deque
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
 
@@ -43,6 +43,10 @@ _AXIS_TX_CODES = (0x080, 0x180, 0x280, 0x580, 0x700)
 _GENERIC_TX_CODES = (0x380, 0x480)
 #: How many of an axis's last frames a bus may still hand back to it [frames].
 _ECHO_WINDOW = 64
+#: How many duty plans (:meth:`Rig._plan`, one per set of SMPV buffers) the rig keeps [plans];
+#: beyond it the oldest goes, one per new plan. (Dropping them all at once freed some 135 000
+#: objects in one go, 5-9 ms of a real-time run's 0.67 ms rig deadline: its only work misses.)
+PLAN_CACHE_SIZE: int = 4096
 
 
 def axis_factory(profile: str, boot_ms: int | None = None, transition_ms: int | None = None
@@ -134,7 +138,9 @@ class Rig:
         self._batch: tuple[int, list[tuple[float, float]], int] | None = None
         self.slices_batched = 0  #: slices run in batches (:meth:`_cycle_batched`), per axis
         self.quiet_slices = 0  #: slices run compiled (:mod:`hil.quiet_run`; in slices_batched too)
-        self._plans: dict[tuple[tuple[int, ...], ...], list[tuple[float, float, float]]] = {}
+        #: duty plans by SMPV sets (:meth:`_plan`), at most :data:`PLAN_CACHE_SIZE`, oldest out first
+        self._plans: OrderedDict[tuple[tuple[int, ...], ...], list[tuple[float, float, float]]] = (
+            OrderedDict())
         self._last_plan: dict[int, tuple[Any, ...]] = {}
         self.firmwares: list[AxisFirmware] = []
         #: the boards' resolver readers as the rig made them (``hil.quiet_run`` reads the plant
@@ -354,8 +360,8 @@ class Rig:
         key = (a, b, c)
         plan = self._plans.get(key)
         if plan is None:
-            if len(self._plans) > 4096:
-                self._plans.clear()
+            if len(self._plans) >= PLAN_CACHE_SIZE:
+                self._plans.popitem(last=False)
             plan = self._plans[key] = [(x / 256.0, y / 256.0, z / 256.0) for x, y, z in zip(*key)]
         self._last_plan[fw.node_id] = (a, b, c, plan)
         return plan

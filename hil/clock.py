@@ -60,24 +60,34 @@ class RealTimeClock:
         # clock starts, on a throwaway plant: the first step would otherwise be ~1 s late
         Plant(rig.params).step(2 * TICK_S, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
         self._t0 = time.monotonic() - rig.now * TICK_S
+        self._anchored = True  #: the wall clock runs (False: from the next sleep on, paced())
 
     def now(self) -> float:
         return self.rig.now * TICK_S
 
+    def _anchor(self) -> None:
+        """Start the wall clock at the rig's present time: on time from here."""
+        self._t0 = time.monotonic() - self.rig.now * TICK_S
+        self.meter.on_time(self.now())
+        self._anchored = True
+
     @contextlib.contextmanager
     def paced(self) -> Iterator[None]:
-        """The run: the garbage collector paced (:attr:`gc`), the wall clock anchored at the rig's
-        present time once the collector's start-up collection is done."""
+        """The run: the garbage collector paced (:attr:`gc`), and the wall clock anchored at the
+        rig's present time when the master first waits on the clock (:meth:`sleep_until`): the
+        start-up before it (the collector's start-up collection, the event loop's creation, the
+        master's first step) has no deadline, and is no deadline's miss."""
         with self.gc:
-            self._t0 = time.monotonic() - self.rig.now * TICK_S
-            self.meter.on_time(self.now())
+            self._anchored = False
             yield
 
     def wall_s(self) -> float:
         """The wall clock since the start [s]."""
-        return time.monotonic() - self._t0
+        return time.monotonic() - self._t0 if self._anchored else self.now()
 
     async def sleep_until(self, t_s: float) -> None:
+        if not self._anchored:
+            self._anchor()
         target = int(round(t_s * TICK_HZ))
         chunk = max(1, int(round(self.chunk_s * TICK_HZ)))
         while self.rig.now < target:

@@ -31,7 +31,7 @@ import can
 
 from hil.rig import Rig
 from master.gc_pacing import GcPacing
-from master.rtstats import RtStats
+from master.rtstats import RtStats, loop_cpu_s
 from protocol import timegrant as tg
 from protocol.errors import ClockOverrunError, LinkLostError
 from protocol.timing import FEEDBACK_WINDOW_US, SLICES_PER_CYCLE, TICK_HZ, TICK_S
@@ -89,7 +89,7 @@ class LatencyTap:
         self.time_scale = time_scale
         self._feedback_ids = {_FEEDBACK_BASE + n for n in node_ids}
         self._sync_wall: float | None = None
-        self._sync_cpu = 0.0  # the process's CPU time when the SYNC arrived [s]
+        self._sync_cpu = 0.0  # the rig loop's CPU time when the SYNC arrived [s]
         self._answered: set[int] = set()
 
     def __call__(self, msg: can.Message) -> None:
@@ -98,7 +98,7 @@ class LatencyTap:
         cid = msg.arbitration_id
         if cid == _SYNC_ID:
             self._sync_wall = time.monotonic()
-            self._sync_cpu = time.process_time()
+            self._sync_cpu = loop_cpu_s()
             self._answered.clear()
         elif cid in self._feedback_ids and self._sync_wall is not None and cid not in self._answered:
             self._answered.add(cid)
@@ -106,7 +106,7 @@ class LatencyTap:
             self.stats.latency_s.append(latency)
             if latency > self.deadline_s:
                 # the rig's own work if its CPU time from the SYNC to this FEEDBACK alone overran
-                work_s = (time.process_time() - self._sync_cpu) * self.time_scale
+                work_s = (loop_cpu_s() - self._sync_cpu) * self.time_scale
                 self.stats.miss(work_s > self.deadline_s)
 
 

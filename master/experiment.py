@@ -1,5 +1,12 @@
 """The chapter-5 job the master runs over CAN: commission, then the Table 5.5 movements with the
-axis-local IJ controller and with full dynamic compensation in the master (Table 5.6)."""
+axis-local IJ controller and with full dynamic compensation in the master (Table 5.6).
+
+Where the job computes more than a period's control (a movement's cycloid, its result), it does
+so in a period's slack: after that period's SYNC and DEMANDs, before ``end_of_period``, so that
+in real time the work never falls on the next SYNC's deadline (the feedback window; 0.2-0.5 ms
+each here, enough with the rig's chunk to overrun the embedded rig's 0.67 ms one). Virtual time
+and the frames are the same either way.
+"""
 
 from __future__ import annotations
 
@@ -209,8 +216,10 @@ class Experiment:
             times.append(k * mst.period_s)
             actual.append(self._positions_rad())
             self._stream()
-            await mst.end_of_period()
-        res = self._result(mv, "ij", np.array(times), np.array(actual))
+            if k < n:
+                await mst.end_of_period()
+        res = self._result(mv, "ij", np.array(times), np.array(actual))  # in the slack (module)
+        await mst.end_of_period()
         await self.move_home()
         return res
 
@@ -232,7 +241,7 @@ class Experiment:
         A0 = self._positions_rad()
         for nid in self.nodes:
             mst.send(m.Demand(nid, 0, counter))
-        await mst.end_of_period()
+        # the movement planned in this period's slack (module), not at the next SYNC
         if isinstance(law, FdcPd):
             law.reset(A0)
         hist = [A0.copy() for _ in range(4)]
@@ -244,6 +253,7 @@ class Experiment:
 
         Ad_all, Wd_all = _desired(starts, deltas, mv.duration_s, dt, n + 2)
         axes = [mst.axes[nid] for nid in self.nodes]
+        await mst.end_of_period()
         for k in range(n + 1):
             counter, _ = await mst.sync()
             A = self._positions_rad()
@@ -267,8 +277,10 @@ class Experiment:
                                np.array(Wd_all[k + 1]))
             for nid, u in zip(self.nodes, U):
                 mst.send(m.Demand(nid, int(max(-32768, min(32767, round(float(u))))), counter))
-            await mst.end_of_period()
-        res = self._result(mv, law.name, np.array(times), np.array(actual), starts)
+            if k < n:
+                await mst.end_of_period()
+        res = self._result(mv, law.name, np.array(times), np.array(actual), starts)  # in the slack
+        await mst.end_of_period()
         await self.move_home()
         return res
 

@@ -35,7 +35,8 @@ class RtStats:
     #: a FEEDBACK missing because the other process was late): with the host punctual, the
     #: process's own work would have met the deadline (:class:`WorkMeter`)
     missed_host: int = 0
-    #: of those, the ones the emulation's own work made: its CPU time alone overran the budget
+    #: of those, the ones the emulation's own work made: its loop's CPU time alone overran the
+    #: budget
     missed_work: int = 0
     latency_s: list[float] = field(default_factory=list)  #: SYNC to FEEDBACK, per FEEDBACK
     jitter_s: list[float] = field(default_factory=list)  #: SYNC period minus nominal, per period
@@ -84,21 +85,34 @@ def _ms(v: float) -> float | None:
     return round(v * 1000.0, 4) if math.isfinite(v) else None
 
 
+def loop_cpu_s() -> float:
+    """The CPU time of the calling thread [s]: a paced loop's own work (:class:`WorkMeter`)."""
+    return time.thread_time()
+
+
 class WorkMeter:
     """Tells whose a missed deadline is: the host's or the emulation's own work.
 
     A paced loop is on time whenever it sleeps until an instant (``on_time(due_s)``: it may wake
     late, which is the host's doing). From then on its lag behind a later deadline at ``t_s`` is
     the host's part (waking late, and any time the process was preempted while it worked) plus
-    its own: the CPU time it spent since (``time.process_time``) in excess of the clock time from
-    ``due_s`` to ``t_s``. :meth:`overrun_s` is that own part: a miss whose own part alone exceeds
-    the deadline's allowance would have happened on a punctual host (``rt_missed_work``); any
-    other miss is the host's (``rt_missed_host``). Clock seconds are protocol seconds: CPU
-    seconds count ``scale`` times (``--time-scale``)."""
+    its own: the CPU time it spent since in excess of the clock time from ``due_s`` to ``t_s``.
+    :meth:`overrun_s` is that own part: a miss whose own part alone exceeds the deadline's
+    allowance would have happened on a punctual host (``rt_missed_work``); any other miss is the
+    host's (``rt_missed_host``). Clock seconds are protocol seconds: CPU seconds count ``scale``
+    times (``--time-scale``).
 
-    def __init__(self, scale: float = 1.0, cpu_s: Callable[[], float] = time.process_time) -> None:
+    The CPU time is the loop's thread's (:func:`loop_cpu_s`), not the process's
+    (``time.process_time``, which sums all its threads): another thread's work (a rig served in
+    the background by ``hil.serve``, a ``can.Notifier``'s thread, a test tool in the same
+    process, ``hil rig``'s control server) runs beside the loop, on the other core or while the
+    loop waits for the interpreter lock; to the loop that is time taken from it, as by a
+    preemption, not work of its own. A meter is used from the loop's thread only (``on_time`` and
+    ``overrun_s``): one thread's CPU times do not compare with another's."""
+
+    def __init__(self, scale: float = 1.0, cpu_s: Callable[[], float] = loop_cpu_s) -> None:
         self.scale = scale
-        self._cpu = cpu_s  #: the process's CPU time [s]
+        self._cpu = cpu_s  #: the loop's thread's CPU time [s]
         self._due_s = 0.0  #: the last instant the loop slept until [clock s]
         self._cpu_s = cpu_s()  #: the CPU time when it woke from it [s]
 

@@ -11,6 +11,7 @@ import hil.clock
 from hil.buses import fresh_virtual_channel
 from hil.clock import RealTimeClock
 from hil.rig import Rig
+from master.rtstats import WorkMeter
 from protocol.errors import ClockOverrunError
 
 
@@ -92,3 +93,23 @@ def test_realtime_clock_collects_garbage_in_its_idle_time(rig: Rig, monkeypatch)
     assert gc.isenabled()
     assert clock.gc.collections >= 10  # one per 1 ms chunk with garbage waiting
     assert clock.stats.missed_deadlines == 0 and clock.stats.max_lag_s == 0.0
+
+
+def test_realtime_clock_starts_when_the_master_first_waits(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Within paced(), the wall clock starts at the first sleep, not on entering: 5 ms spent
+    between the two (the event loop's creation, the master's first step; faked here) are no
+    lag and no missed deadline. Anchored on entering, the first chunk would end 5 ms behind,
+    past the 0.67 ms deadline, with the CPU time of that start-up counted as the rig's work."""
+    wall = FakeWall()
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    clock = RealTimeClock(rig)
+    cpu = [0.0]  # the loop's CPU time [s], moved with the faked start-up
+    clock.meter = WorkMeter(cpu_s=lambda: cpu[0])
+    with clock.paced():
+        wall.t += 0.005  # start-up work after entering, before the master first waits
+        cpu[0] += 0.005
+        asyncio.run(clock.sleep_until(0.01))
+    assert clock.stats.missed_deadlines == 0 and clock.stats.max_lag_s == 0.0
+    assert clock.now() == pytest.approx(0.01, abs=1e-4)

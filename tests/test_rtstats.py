@@ -47,3 +47,30 @@ def test_misses_add_up_and_reach_the_json_keys() -> None:
     doc = rt.summary("rt_")
     assert (doc["rt_missed_deadlines"], doc["rt_missed_host"], doc["rt_missed_work"]) == (4, 3, 1)
     assert "3 the host's, 1 the emulation's own work" in rt.describe("master")
+
+
+def _burn(cpu_s: float) -> None:
+    """Spend ``cpu_s`` [s] of this thread's CPU time (its own clock, not the wall's)."""
+    import time
+
+    t0 = time.thread_time()
+    while time.thread_time() - t0 < cpu_s:
+        pass
+
+
+def test_cpu_of_another_thread_is_not_the_loops_work() -> None:
+    """The meter's own part is the loop's thread's CPU time: 50 ms burnt by another thread of
+    the process while the loop waits for it (``join``: no CPU) adds nothing to it (with the
+    process's CPU time it would be 50 ms over, a work miss); 50 ms burnt by the loop itself add
+    at least 50 ms. The clock is not advanced (``overrun_s`` at the on-time instant), so the
+    own part is the CPU time alone."""
+    import threading
+
+    meter = WorkMeter()  # the real CPU clock
+    meter.on_time(5.0)
+    other = threading.Thread(target=_burn, args=(0.05,))
+    other.start()
+    other.join()
+    assert meter.overrun_s(5.0) < 0.01
+    _burn(0.05)
+    assert meter.overrun_s(5.0) >= 0.05

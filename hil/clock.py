@@ -102,13 +102,16 @@ class RealTimeClock:
                 )
             ahead = self.now() - (time.monotonic() - self._t0)
             if ahead > 0:
-                self.gc.idle(ahead)
+                self.gc.idle(ahead)  # the loop's own work, in its slack
                 ahead = self.now() - (time.monotonic() - self._t0)
+            # still ahead: it sleeps until the rig's present time, on time from there (waking
+            # late is the host's); not ahead (behind, or the slack spent collecting): it is not
+            sleeps = ahead > 0
             if ahead > FINE_SLEEP_S:
                 await asyncio.sleep(ahead - FINE_SLEEP_S)
                 ahead = self.now() - (time.monotonic() - self._t0)
             if ahead > 0:
                 time.sleep(ahead)  # the last stretch precisely (epoll waits whole milliseconds)
-            if lag < 0:  # it slept until the rig's present time: on time from here
+            if sleeps:
                 self.meter.on_time(self.now())
             await asyncio.sleep(0)

@@ -62,10 +62,10 @@ class WallClock:
 
     async def sleep_until(self, t_s: float) -> None:
         delay = (t_s - self.now()) / self.time_scale
-        slept = delay > 0
         if delay > 0:
-            self.gc.idle(delay)
+            self.gc.idle(delay)  # the loop's own work, in its slack
             delay = (t_s - self.now()) / self.time_scale
+        slept = delay > 0  # on time from t_s (waking late is the host's), unless the slack is spent
         if delay > FINE_SLEEP_S:
             await asyncio.sleep(delay - FINE_SLEEP_S)
             delay = (t_s - self.now()) / self.time_scale

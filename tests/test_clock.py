@@ -113,3 +113,58 @@ def test_realtime_clock_starts_when_the_master_first_waits(rig: Rig, monkeypatch
         asyncio.run(clock.sleep_until(0.01))
     assert clock.stats.missed_deadlines == 0 and clock.stats.max_lag_s == 0.0
     assert clock.now() == pytest.approx(0.01, abs=1e-4)
+
+
+def test_a_collection_that_spends_the_slack_is_the_emulations_work(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The collector runs in the clock's slack (``gc.idle``). One that takes 5 ms of CPU where
+    1 ms was left makes the next chunks late; that is the emulation's own work, so those misses
+    are ``missed_work`` and none the host's (counted from the instant before the collection,
+    not from one after it as if the loop had slept on time)."""
+    wall = FakeWall()
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    clock = RealTimeClock(rig)
+    cpu = [0.0]
+    clock.meter = WorkMeter(cpu_s=lambda: cpu[0])
+    runs = []
+
+    def collecting(slack_s: float) -> None:
+        runs.append(slack_s)
+        if len(runs) == 1:  # the first one is slow
+            wall.t += 0.005
+            cpu[0] += 0.005
+
+    with clock.paced():
+        monkeypatch.setattr(clock.gc, "idle", collecting)
+        asyncio.run(clock.sleep_until(0.02))
+    assert clock.stats.missed_deadlines > 0
+    assert clock.stats.missed_work == clock.stats.missed_deadlines
+
+
+def test_the_masters_wall_clock_is_not_on_time_after_spending_its_slack(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``master.clock.WallClock`` (a master facing an external rig): after a sleep it is on time
+    from the instant it slept until (waking late is the host's), unless the collection in its
+    slack overran the instant, which is its own work: then the meter still counts from before."""
+    import master.clock
+
+    wall = FakeWall()
+    monkeypatch.setattr(master.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(master.clock.asyncio, "sleep", wall.sleep)
+    monkeypatch.setattr(master.clock.time, "sleep", wall.sleep_sync)
+    clock = master.clock.WallClock()
+    cpu = [0.0]
+    clock.meter = WorkMeter(cpu_s=lambda: cpu[0])
+    cost = [0.0]  # what the collection in the slack takes [s of wall and CPU time]
+
+    def collecting(slack_s: float) -> None:
+        wall.t += cost[0]
+        cpu[0] += cost[0]
+
+    with clock.paced():
+        monkeypatch.setattr(clock.gc, "idle", collecting)
+        asyncio.run(clock.sleep_until(0.010))  # a quick collection: on time at 10 ms
+        assert clock.meter.overrun_s(0.010) == 0.0
+        cost[0] = 0.005
+        asyncio.run(clock.sleep_until(0.012))  # 5 ms of collection for a 2 ms wait: not on time
+        assert clock.meter.overrun_s(0.012) == pytest.approx(0.005 - 0.002)

@@ -77,3 +77,28 @@ def test_the_collector_stays_off_if_it_was_off() -> None:
         assert not gc.isenabled()
     finally:
         gc.enable()
+
+
+def test_idle_collects_young_objects_that_old_ones_dying_hide_from_the_count(
+        collections: list[int]) -> None:
+    """The collector's count is allocations less deallocations: old objects dying as fast as
+    young ones are made (the rig's plan cache: one in, the oldest out) keep it at 0 while the
+    young generation fills. Past ``interval_s`` since the last young collection, :meth:`idle`
+    collects anyway; before it, it waits for the count."""
+    wall = [0.0]
+    old = [[k] for k in range(400)]  # containers alive before the run: frozen on entering
+    with GcPacing(min_slack_s=0.001, batch=200, interval_s=0.005, clock_s=lambda: wall[0]) as p:
+        p.idle(0.002)  # the first idle collects (nothing yet): the interval starts
+        collections.clear()
+        refs = []
+        for _ in range(100):
+            refs.append(cycle())  # two young containers ...
+            old.pop()  # ... and an old one gone: the count moves by +1 only
+            old.pop()
+        assert gc.get_count()[0] < 200
+        wall[0] += 0.004
+        p.idle(0.002)  # within the interval, under the batch: not yet
+        assert collections == [] and all(r() is not None for r in refs)
+        wall[0] += 0.002
+        p.idle(0.002)
+        assert collections == [1] and all(r() is None for r in refs)

@@ -56,3 +56,17 @@ def test_slip_is_the_lag_beyond_the_limit() -> None:
     assert slip_ticks(1000, 1000 + 24000, 1200) == 22800
     assert slip_ticks(1000, 1000 + 1200, 1200) == 0
     assert slip_ticks(1000, 900, 1200) == 0
+
+
+def test_serve_warms_the_robots_kernels_up_before_it_answers(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``hil.serve`` runs the throw-away warm-up rig for the robot it serves before it returns
+    (``hil.serve.warm_up``), so that the served rig's first step does not stand at virtual time 0
+    while the kernels load: the warm-up's record holds the robot's key once serve() has returned,
+    from an empty record (not a timing: the README example's upload, which this guards, passes or
+    times out depending on how fast the machine loads the kernels)."""
+    import sys
+
+    served_module = sys.modules["hil.serve"]
+    monkeypatch.setattr(served_module, "_warmed", set())
+    with hil.serve("virtual", fresh_virtual_channel(), realtime=False):
+        assert served_module._warmed == {(repr(None), (1, 2))}

@@ -93,6 +93,18 @@ def _deriv(a1: float, a2: float, w1: float, w2: float, u1: float, u2: float, t1:
     return (t3 * r1 - m12 * r2) / det, (t1 * r2 - m12 * r1) / det
 
 
+
+@jitable_inline
+def _stage(a1: float, a2: float, w1: float, w2: float, kw1: float, kw2: float, ka: float,
+           kb: float, step: float, u1: float, u2: float, t1: float, t2: float, t3: float,
+           t4: float, t5: float, t13: float) -> tuple[float, float, float, float]:
+    """One RK4 stage of :func:`_simulate_runs`: the rates (W1, W2, acc1, acc2) at the point
+    (A + step·kW, W + step·kA) [rad, rad/s] (:func:`_deriv`)."""
+    v1, v2 = w1 + step * ka, w2 + step * kb
+    acc1, acc2 = _deriv(a1 + step * kw1, a2 + step * kw2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
+    return v1, v2, acc1, acc2
+
+
 @njit
 def _simulate_runs(th: np.ndarray, U: np.ndarray, dt: float, substeps: int, out: np.ndarray
                    ) -> None:
@@ -116,18 +128,12 @@ def _simulate_runs(th: np.ndarray, U: np.ndarray, dt: float, substeps: int, out:
             for _ in range(substeps):
                 k1a, k1b = _deriv(a1, a2, w1, w2, u1, u2, t1, t2, t3, t4, t5, t13)
                 k1w1, k1w2 = w1, w2
-                b1, b2 = a1 + half_h * k1w1, a2 + half_h * k1w2
-                v1, v2 = w1 + half_h * k1a, w2 + half_h * k1b
-                k2a, k2b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
-                k2w1, k2w2 = v1, v2
-                b1, b2 = a1 + half_h * k2w1, a2 + half_h * k2w2
-                v1, v2 = w1 + half_h * k2a, w2 + half_h * k2b
-                k3a, k3b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
-                k3w1, k3w2 = v1, v2
-                b1, b2 = a1 + h * k3w1, a2 + h * k3w2
-                v1, v2 = w1 + h * k3a, w2 + h * k3b
-                k4a, k4b = _deriv(b1, b2, v1, v2, u1, u2, t1, t2, t3, t4, t5, t13)
-                k4w1, k4w2 = v1, v2
+                k2w1, k2w2, k2a, k2b = _stage(a1, a2, w1, w2, k1w1, k1w2, k1a, k1b, half_h,
+                                              u1, u2, t1, t2, t3, t4, t5, t13)
+                k3w1, k3w2, k3a, k3b = _stage(a1, a2, w1, w2, k2w1, k2w2, k2a, k2b, half_h,
+                                              u1, u2, t1, t2, t3, t4, t5, t13)
+                k4w1, k4w2, k4a, k4b = _stage(a1, a2, w1, w2, k3w1, k3w2, k3a, k3b, h,
+                                              u1, u2, t1, t2, t3, t4, t5, t13)
                 a1 = a1 + sixth_h * (k1w1 + 2 * k2w1 + 2 * k3w1 + k4w1)
                 a2 = a2 + sixth_h * (k1w2 + 2 * k2w2 + 2 * k3w2 + k4w2)
                 w1 = w1 + sixth_h * (k1a + 2 * k2a + 2 * k3a + k4a)

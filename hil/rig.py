@@ -23,6 +23,7 @@ import can
 from axis_fw import batch
 from axis_fw.board import Board
 from axis_fw.firmware import AxisFirmware
+from axis_fw.schedule import slices_running
 from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS, GenericAxisFirmware
 from hil.physical import RigParams
 from hil.plant import Plant
@@ -67,6 +68,14 @@ def axis_factory(profile: str, boot_ms: int | None = None, transition_ms: int | 
 
 
 _ALL_INTERVALS = tuple(range(SLICES_PER_CYCLE // PLANT_STEP_TICKS))
+#: Where a batched cycle that starts at slice s ends when the quiet runs may take over: after the
+#: first slice from s whose task answers the bus (SendData, which sends the FEEDBACK a SYNC asks
+#: for; GetMode), so that the rest of the cycle, quiet again, runs compiled (``hil.quiet_run``)
+#: rather than in Python to the cycle's end [slice]. Cut short or not, a batch's result is the
+#: tick loop's.
+_BUSY_END: tuple[int, ...] = tuple(
+    min([t + 1 for t in slices_running("send_data") + slices_running("get_mode") if t >= s]
+        or [SLICES_PER_CYCLE]) for s in range(SLICES_PER_CYCLE))
 
 
 def _may_hold_frames(bus: can.BusABC) -> bool:
@@ -232,8 +241,11 @@ class Rig:
                              s0 + self.wake_tick - 1 - self.now)
                 if model is not None and not model.batch_safe():
                     s1 = s0
-                elif self._quiet and run_quiet(self, tick):
-                    continue
+                elif self._quiet:
+                    if run_quiet(self, tick):
+                        continue
+                    # the slices with work in Python, then back to the quiet runs
+                    s1 = min(s1, _BUSY_END[s0])
                 if (s1 - s0 > 1 and batch.can_batch(fws[0], s0) and batch.can_batch(fws[1], s0)):
                     self._cycle_batched(s0, s1)
                     if self.now % SLICES_PER_CYCLE == 0:

@@ -396,12 +396,14 @@ def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch) -> 
 def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """Commissioning, homing, movement II with IJ and FDC: byte-identical logs, and in the run with
-    quiet cycles most of the cycles ran compiled."""
+    quiet cycles nearly all the slices ran compiled: a SYNC's cycle leaves Python after its
+    SendData slice (``rig._BUSY_END``; 97.8 % compiled, 92.2 % when that cycle ran whole in
+    Python)."""
     a, rig_a = _session(tmp_path, False, monkeypatch)
     b, rig_b = _session(tmp_path, True, monkeypatch)
     assert len(a) > 10_000 and a == b
     assert rig_a.quiet_slices == 0
-    assert rig_b.quiet_slices > 0.6 * rig_b.now
+    assert rig_b.quiet_slices > 0.95 * rig_b.now
 
 
 def test_a_replaced_task_or_tick_is_not_compiled(monkeypatch: pytest.MonkeyPatch) -> None:

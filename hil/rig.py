@@ -23,8 +23,8 @@ import can
 from axis_fw import batch
 from axis_fw.board import Board
 from axis_fw.firmware import AxisFirmware
-from axis_fw.schedule import slices_running
 from axis_fw.generic import DEFAULT_BOOT_MS, DEFAULT_TRANSITION_MS, GenericAxisFirmware
+from axis_fw.schedule import slices_running
 from hil.physical import RigParams
 from hil.plant import Plant
 from hil.plant.equations import contact_begins, stop_engaged

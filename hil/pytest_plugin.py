@@ -96,7 +96,33 @@ class IcddrOptions:
         return ROBOTS[self.robot]()
 
 
-def pytest_addoption(parser: pytest.Parser) -> None:
+#: The distribution's top-level packages: the emulator, not the plugin's test code.
+_EMULATOR_PACKAGES = ("protocol", "axis_fw", "master", "hil")
+
+
+def _rewrite_no_emulator_module(pluginmanager: pytest.PytestPluginManager) -> None:
+    """Keep pytest's assertion rewriting off the emulator's own modules.
+
+    For a ``pytest11`` plugin pytest marks every top-level package of its distribution for
+    rewriting (``_pytest.config``'s ``_mark_plugins_for_rewrite``): here the whole emulator, whose
+    ``assert`` statements are internal checks, not test assertions. Rewriting is an extra AST pass
+    per module at its import, and where no bytecode is written (``PYTHONDONTWRITEBYTECODE``) it is
+    paid again in every pytest process (about 3 s of each start here). This module, the plugin,
+    is imported (and rewritten) before this runs; the emulator's modules are imported as Python
+    imports them. pytest has no public call to unmark a name: its hook's set of marked names is
+    narrowed where it has one (any other hook: nothing done).
+    """
+    hook = getattr(pluginmanager, "rewrite_hook", None)
+    marked = getattr(hook, "_must_rewrite", None)
+    if isinstance(marked, set) and marked.intersection(_EMULATOR_PACKAGES):
+        marked.difference_update(_EMULATOR_PACKAGES)
+        cache = getattr(hook, "_marked_for_rewrite_cache", None)
+        if isinstance(cache, dict):
+            cache.clear()
+
+
+def pytest_addoption(parser: pytest.Parser, pluginmanager: pytest.PytestPluginManager) -> None:
+    _rewrite_no_emulator_module(pluginmanager)
     group = parser.getgroup("icddr", "IC DDR HIL emulator (icddr_rig, icddr_served fixtures)")
     group.addoption("--icddr-profile", default=DEFAULT_PROFILE, metavar="NAME",
                     help=f"device profile of the emulated axes: {DEFAULT_PROFILE}, or another "

@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from hil.physical import RigParams
 from hil.scenario import factory_rot_offsets
 
@@ -113,3 +115,23 @@ def test_bad_options_are_usage_errors(tmp_path: Path) -> None:
                          (["--icddr-profile", "cia999"], "--icddr-profile: got 'cia999'; accepted: icddr")):
         r = run_user_tests(tmp_path, {"test_lockstep.py": LOCKSTEP}, *args)
         assert r.returncode == 4 and needle in r.stderr, r.stdout + r.stderr
+
+
+def test_the_emulator_is_imported_without_assertion_rewriting(pytestconfig: pytest.Config) -> None:
+    """This pytest process found the plugin by its ``pytest11`` entry point (the package's
+    metadata), for which pytest marks every package of the distribution for assertion rewriting:
+    the plugin takes the emulator's packages off that list, so their modules are loaded by
+    Python's own loader (no AST pass per import, paid in every process where no bytecode is
+    written), while the plugin module itself was rewritten as pytest's plugins are."""
+    from _pytest.assertion.rewrite import AssertionRewritingHook
+
+    import hil.pytest_plugin
+    import hil.rig
+    import master.master
+
+    if pytestconfig.getoption("assertmode") != "rewrite":
+        pytest.skip("assertion rewriting is off in this session (--assert=plain)")
+    assert pytestconfig.pluginmanager.has_plugin("icddr")
+    assert isinstance(hil.pytest_plugin.__loader__, AssertionRewritingHook)
+    for mod in (hil.rig, master.master):
+        assert not isinstance(mod.__loader__, AssertionRewritingHook), mod.__name__

@@ -9,8 +9,6 @@ import os
 import re
 import socket
 import struct
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -27,8 +25,6 @@ from master.master import Master
 from protocol import dictionary
 from protocol.cia402 import state_of
 from protocol.errors import DecodeError
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def frame_bit_bounds(n_bytes: int) -> tuple[int, int]:
@@ -315,19 +311,27 @@ def test_server_pushes_events(server: ViewServer) -> None:
     conn.close()
 
 
-def test_cli_refuses_bad_view_options(tmp_path: Path) -> None:
-    """One-line errors: a missing log, --view with an external rig, a host that is no address."""
-    def run(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run([sys.executable, "-m", "hil", *args], capture_output=True, text=True,
-                              cwd=ROOT, timeout=120)
-    r = run("view", "--log", str(tmp_path / "none.log"))
-    assert r.returncode == 1 and r.stderr.strip().splitlines() == [
+def test_cli_refuses_bad_view_options(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One-line errors: a missing log, --view with an external rig, a host that is no address.
+    The CLI's own ``main`` in this process (``python -m hil`` is ``raise SystemExit(main())``):
+    its exit status, returned or raised by the argument parser, and its whole stderr."""
+    from hil.cli import main
+
+    def run(*args: str) -> tuple[int, str]:
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # the argument parser's usage errors
+            code = exc.code if isinstance(exc.code, int) else 1
+        return code, capsys.readouterr().err
+
+    code, err = run("view", "--log", str(tmp_path / "none.log"))
+    assert code == 1 and err.strip().splitlines() == [
         f"error: --log: no such file: {tmp_path / 'none.log'}"]
-    r = run("run", "--view", "--external-rig", "--job", "movements")
-    assert r.returncode == 2 and "argument --view: only with the rig in this process" in r.stderr
-    r = run("view", "--log", "x.log", "--host", "example.org")
-    assert r.returncode == 2 and "argument --host: must be an IP address" in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    code, err = run("run", "--view", "--external-rig", "--job", "movements")
+    assert code == 2 and "argument --view: only with the rig in this process" in err
+    code, err = run("view", "--log", "x.log", "--host", "example.org")
+    assert code == 2 and "argument --host: must be an IP address" in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_view_starts_and_stops() -> None:

@@ -4,11 +4,13 @@ written during a run (--log, --json) are complete at their path or absent."""
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -129,12 +131,25 @@ def _start(args: list[str], cwd: Path) -> subprocess.Popen[bytes]:
                             preexec_fn=_default_sigint)
 
 
-def _wait_for(pred, timeout_s: float = 120.0) -> None:  # type: ignore[no-untyped-def]
+def _signal_each_when_ready(procs: list[subprocess.Popen[bytes]], ready: list[Callable[[], bool]],
+                            sigs: list[int], timeout_s: float = 120.0) -> list[bytes]:
+    """Send ``sigs[i]`` to process ``i`` at its first poll where ``ready[i]()`` holds (the processes
+    run side by side, each signalled at the point it would be alone); returns their stderr."""
+    waiting = list(range(len(procs)))
     t_end = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > t_end:
-            raise AssertionError("timed out")
-        time.sleep(0.05)
+    try:
+        while waiting:
+            for i in [i for i in waiting if ready[i]()]:
+                procs[i].send_signal(sigs[i])
+                waiting.remove(i)
+            if waiting:
+                if time.monotonic() > t_end:
+                    raise AssertionError("timed out")
+                time.sleep(0.05)
+        return [p.communicate(timeout=120)[1] for p in procs]
+    finally:
+        for p in procs:
+            p.kill()
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
@@ -144,6 +159,7 @@ def test_killed_run_leaves_out_absent_and_an_old_one_intact(tmp_path: Path, sig:
     """`hil run --out D` killed once the staged folder exists, or once its CAN log is growing: D is
     absent (and with --force over an earlier D, that D is as it was). SIGINT cleans up the staged
     folder and ends in one `error: interrupted` line; SIGKILL leaves it, hidden and named partial."""
+    cases: list[tuple[bool, Path, Path, dict[str, bytes] | None]] = []
     for force in (False, True):
         case = tmp_path / f"force-{force}"
         case.mkdir()
@@ -151,23 +167,23 @@ def test_killed_run_leaves_out_absent_and_an_old_one_intact(tmp_path: Path, sig:
         if force:
             out.mkdir()
             (out / "report.md").write_text("the earlier run")
-        before = _tree(out) if force else None
-        proc = _start(["run", "--out", str(out), "--quiet"] + (["--force"] if force else []), case)
+        cases.append((force, case, out, _tree(out) if force else None))
+    # the two runs (without and with --force) side by side, each signalled once it is ready
+    procs = [_start(["run", "--out", str(out), "--quiet"] + (["--force"] if force else []), case)
+             for force, case, out, _ in cases]
 
-        def staged(case: Path = case) -> list[Path]:
-            return [p for p in case.iterdir() if ".partial-" in p.name]
+    def staged(case: Path) -> list[Path]:
+        return [p for p in case.iterdir() if ".partial-" in p.name]
 
-        def ready() -> bool:
-            s = staged()
-            if when == "staged":
-                return bool(s)
-            return bool(s) and (s[0] / "can.log").exists() and (s[0] / "can.log").stat().st_size > 0
-        try:
-            _wait_for(ready)
-            proc.send_signal(sig)
-            _, err = proc.communicate(timeout=120)
-        finally:
-            proc.kill()
+    def ready(case: Path) -> bool:
+        s = staged(case)
+        if when == "staged":
+            return bool(s)
+        return bool(s) and (s[0] / "can.log").exists() and (s[0] / "can.log").stat().st_size > 0
+
+    errs = _signal_each_when_ready(procs, [functools.partial(ready, case) for _, case, _, _ in cases],
+                                   [sig, sig])
+    for (force, case, out, before), proc, err in zip(cases, procs, errs):
         if force:
             assert _tree(out) == before
         else:
@@ -185,20 +201,18 @@ def test_killed_run_leaves_out_absent_and_an_old_one_intact(tmp_path: Path, sig:
 def test_killed_movements_run_leaves_no_log_that_looks_whole(tmp_path: Path) -> None:
     """`--job movements --log x.log` killed while the log grows: no x.log (the frames so far are
     in a hidden .x.partial-PID.log); interrupted, not even that."""
-    for sig in (signal.SIGINT, signal.SIGKILL):
-        case = tmp_path / sig.name
-        case.mkdir()
-        proc = _start(["run", "--job", "movements", "--quiet", "--log", "x.log"], case)
+    def growing(case: Path) -> bool:
+        parts = [p for p in case.iterdir() if ".partial-" in p.name]
+        return bool(parts) and parts[0].stat().st_size > 0
 
-        def growing(case: Path = case) -> bool:
-            parts = [p for p in case.iterdir() if ".partial-" in p.name]
-            return bool(parts) and parts[0].stat().st_size > 0
-        try:
-            _wait_for(growing)
-            proc.send_signal(sig)
-            proc.communicate(timeout=120)
-        finally:
-            proc.kill()
+    sigs = [signal.SIGINT, signal.SIGKILL]
+    cases = [tmp_path / sig.name for sig in sigs]
+    for case in cases:
+        case.mkdir()
+    # the two runs side by side, each signalled once its log grows
+    procs = [_start(["run", "--job", "movements", "--quiet", "--log", "x.log"], case) for case in cases]
+    _signal_each_when_ready(procs, [functools.partial(growing, case) for case in cases], sigs)
+    for sig, case in zip(sigs, cases):
         names = os.listdir(case)
         assert "x.log" not in names
         assert names == [] if sig == signal.SIGINT else all(".partial-" in n for n in names)

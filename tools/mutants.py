@@ -18,7 +18,7 @@ An entry (TOML array of tables ``[[mutant]]``, all six keys, nothing else)::
 The whole catalogue is checked before any test runs (a one-line error naming the entry). The
 entries run ``--jobs`` at a time (default: the machine's cores, at most 2), each worker in its own
 scratch copy of the tracked files (``git ls-files``; every file of the tree where it is not a git
-work tree): the file is mutated, ``python -m pytest -q -x -p no:cacheprovider TESTS`` runs there
+work tree): the file is mutated, ``python -m pytest -q -x -p no:cacheprovider -n 0 TESTS`` runs there
 with the scratch copy first on ``sys.path``, and the file is restored. The scratch copies keep
 their paths from run to run (under the temporary directory, one set per tree) and numba's disk
 cache lives beside them, so the plant's and the quiet cycle's kernels compile once, not once per
@@ -216,7 +216,8 @@ def run_one(m: Mutant, root: Path, scratch: Path, numba_cache: Path, timeout_s: 
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(
         [str(scratch)] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else [])),
         NUMBA_CACHE_DIR=str(numba_cache))
-    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", *m.tests]
+    # -n 0: a mutant's few tests in one process (pyproject's addopts would start two workers)
+    cmd = [sys.executable, "-m", "pytest", "-q", "-x", "-p", "no:cacheprovider", "-n", "0", *m.tests]
     try:
         proc = subprocess.run(cmd, cwd=scratch, env=env, capture_output=True, text=True,
                               timeout=timeout_s)

@@ -392,7 +392,6 @@ def _session(tmp_path: object, quiet: bool, monkeypatch: pytest.MonkeyPatch) -> 
         return f.read(), rigs[0]
 
 
-@pytest.mark.slow
 def test_session_log_identical_with_or_without_quiet_cycles(tmp_path: object,
                                                             monkeypatch: pytest.MonkeyPatch) -> None:
     """Commissioning, homing, movement II with IJ and FDC: byte-identical logs, and in the run with

@@ -98,7 +98,6 @@ def test_underestimated_parameters_hurt_more(tmp_path: Path) -> None:
     assert under > over
 
 
-@pytest.mark.slow
 def test_reproduce_writes_the_document(tmp_path: Path) -> None:
     """--out gets reproduction.md; the numbers in it are those of the JSON results."""
     out = tmp_path / "docs"

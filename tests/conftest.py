@@ -25,6 +25,24 @@ def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     return min(MAX_WORKERS, cores)
 
 
+#: The files that take longest here (10-25 s each: module fixtures of many runs, subprocesses, a
+#: browser, wall-clock rigs), measured with --durations. Under pytest-xdist they are handed out
+#: first, so that no worker starts one of them when the other has run out of files (longest
+#: first); in one process the order is pytest's own.
+LONGEST_FIRST = ("test_stops.py", "test_view_browser.py", "test_nothing_lost.py", "test_pytest_plugin.py",
+                 "test_conformance.py", "test_conformance_generic.py", "test_live_faults.py",
+                 "test_cross_process.py", "test_generic_modes.py", "test_ij_csp_run.py")
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    # a stable sort: each file's tests stay together and in their order (every worker collects
+    # the same list, as xdist requires)
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))
+
+
 @pytest.fixture
 def rdc() -> FixedRdc:
     return FixedRdc(0)

@@ -4,6 +4,7 @@ reset, which nothing can brake, is counted. SPEC.md's stop table is the one thes
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -18,7 +19,9 @@ COUNTS_PER_DEG = 65536 / 360
 
 @pytest.fixture(scope="module")
 def runs() -> list[StopRun]:
-    return run_all(tuple(TRIGGERS), MOVEMENTS)
+    # under pytest-xdist the suite's own workers hold the cores: the runs in this one (the same
+    # runs either way, hil.parallel); alone, two processes where a core is free
+    return run_all(tuple(TRIGGERS), MOVEMENTS, 1 if os.environ.get("PYTEST_XDIST_WORKER") else None)
 
 
 @pytest.mark.parametrize("trigger", BRAKED)

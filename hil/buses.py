@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import errno
 import itertools
+import queue
+import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from datetime import datetime
@@ -11,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import can
+from can.interfaces.virtual import VirtualBus as _PythonCanVirtualBus
 
 from protocol.errors import BusError
 
@@ -29,7 +32,7 @@ def open_bus(interface: str, channel: str | None, **options: Any) -> can.BusABC:
     to do instead of python-can's bare errno; so does any other failure to open the bus (a missing
     vendor library, a bad channel), in one line."""
     if interface == "virtual":
-        return can.Bus(interface="virtual", channel=channel, receive_own_messages=False)
+        return VirtualBus(channel=channel, receive_own_messages=False)
     try:
         return can.Bus(interface=interface, channel=channel, **options)
     except OSError as exc:
@@ -46,6 +49,49 @@ def open_bus(interface: str, channel: str | None, **options: Any) -> can.BusABC:
         text = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise BusError(f"--interface {interface} --channel {channel}: cannot open the bus: "
                        f"{type(exc).__name__}: {text}") from exc
+
+
+class VirtualBus(_PythonCanVirtualBus):
+    """python-can's virtual bus (``can.Bus(interface="virtual")``), each receiver's copy of a frame
+    made by :class:`can.Message`'s constructor instead of ``copy.deepcopy``.
+
+    The copy has the same fields as python-can's (its ``Message.__deepcopy__``: every field, the
+    data in a fresh bytearray; then the timestamp, the channel and ``is_rx`` as python-can's
+    ``VirtualBus.send`` sets them), and buses of either class on one channel see each other.
+    ``deepcopy`` went through ``copyreg`` for the bytearray, some 10 us a receiver here: a real-time
+    run's SYNC sends about five frames to two receivers each, and that was a fifth of its rig's
+    CPU time in the 1 ms after the SYNC (profiled), the time its deadline allows."""
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._check_if_open()
+        timestamp = msg.timestamp if self.preserve_timestamps else time.time()
+        remote = msg.is_remote_frame
+        all_sent = True
+        for bus_queue in self.channel:
+            if bus_queue is self.queue and not self.receive_own_messages:
+                continue
+            copy = can.Message(
+                timestamp=timestamp, arbitration_id=msg.arbitration_id,
+                is_extended_id=msg.is_extended_id, is_remote_frame=remote,
+                is_error_frame=msg.is_error_frame, channel=self.channel_id, dlc=msg.dlc,
+                data=None if remote else bytearray(msg.data), is_fd=msg.is_fd,
+                is_rx=bus_queue is not self.queue, bitrate_switch=msg.bitrate_switch,
+                error_state_indicator=msg.error_state_indicator)
+            try:
+                bus_queue.put(copy, block=True, timeout=timeout)
+            except queue.Full:
+                all_sent = False
+        if not all_sent:
+            raise can.CanOperationError("Could not send message to one or more recipients")
+
+    def _recv_internal(self, timeout: float | None) -> tuple[can.Message | None, bool]:
+        """As python-can's, but a poll (``timeout`` 0) of an empty queue returns at once, without
+        the ``queue.Empty`` that ``Queue.get`` raises and python-can catches (the rig polls both
+        its buses every cycle)."""
+        if timeout is not None and timeout <= 0 and self.queue.empty():
+            self._check_if_open()
+            return None, False
+        return super()._recv_internal(timeout)
 
 
 def fresh_virtual_channel() -> str:

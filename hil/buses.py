@@ -32,7 +32,9 @@ def open_bus(interface: str, channel: str | None, **options: Any) -> can.BusABC:
     to do instead of python-can's bare errno; so does any other failure to open the bus (a missing
     vendor library, a bad channel), in one line."""
     if interface == "virtual":
-        return VirtualBus(channel=channel, receive_own_messages=False)
+        # no channel: python-can's default one, as can.Bus gives it
+        return (VirtualBus(receive_own_messages=False) if channel is None
+                else VirtualBus(channel=channel, receive_own_messages=False))
     try:
         return can.Bus(interface=interface, channel=channel, **options)
     except OSError as exc:

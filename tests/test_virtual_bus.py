@@ -114,6 +114,7 @@ def test_an_empty_poll_returns_none_without_the_queues_exception(
     ``queue.Empty``); a frame waiting is still read, a blocking wait still waits, and a bus shut
     down still refuses to be read."""
     ours, other, _ = buses
+    assert isinstance(other, VirtualBus)
     gets = []
     real_get = other.queue.get
 
@@ -138,6 +139,7 @@ def test_a_full_receiver_is_reported_after_the_others_got_the_frame(
     """As python-can's: a receiver whose queue is full makes ``send`` raise, the others still
     get the frame."""
     ours, other, theirs = buses
+    assert isinstance(ours, VirtualBus)
     full: queue.Queue[can.Message] = queue.Queue(maxsize=1)
     full.put(can.Message())
     ours.channel.append(full)
@@ -148,3 +150,16 @@ def test_a_full_receiver_is_reported_after_the_others_got_the_frame(
     finally:
         ours.channel.remove(full)
     assert other.recv(timeout=0) is not None and theirs.recv(timeout=0) is not None
+
+
+def test_no_channel_is_python_cans_default_channel() -> None:
+    """``open_bus("virtual", None)`` joins the channel ``can.Bus(interface="virtual")`` joins
+    without one."""
+    ours = open_bus("virtual", None)
+    theirs = can.Bus(interface="virtual", receive_own_messages=False)
+    try:
+        ours.send(can.Message(arbitration_id=0x181, data=b"\x01", is_extended_id=False))
+        assert theirs.recv(timeout=0) is not None
+    finally:
+        ours.shutdown()
+        theirs.shutdown()

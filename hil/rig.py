@@ -47,6 +47,10 @@ _ECHO_WINDOW = 64
 #: beyond it the oldest goes, one per new plan. (Dropping them all at once freed some 135 000
 #: objects in one go, 5-9 ms of a real-time run's 0.67 ms rig deadline: its only work misses.)
 PLAN_CACHE_SIZE: int = 4096
+#: A phase's duty [0..1] by its MSRC count [counts], as ``Board.duties`` computes it (count / 256):
+#: the plans share these floats, and a new plan allocates none (4096 plans of 24 floats each were
+#: 3.4 MB that a real-time run's memory grew by, its page faults, in the paced part)
+_DUTY_OF_COUNT: dict[int, float] = {c: c / 256.0 for c in range(256 + 1)}
 
 
 def axis_factory(profile: str, boot_ms: int | None = None, transition_ms: int | None = None
@@ -362,7 +366,12 @@ class Rig:
         if plan is None:
             if len(self._plans) >= PLAN_CACHE_SIZE:
                 self._plans.popitem(last=False)
-            plan = self._plans[key] = [(x / 256.0, y / 256.0, z / 256.0) for x, y, z in zip(*key)]
+            duty = _DUTY_OF_COUNT
+            try:
+                plan = [(duty[x], duty[y], duty[z]) for x, y, z in zip(*key)]
+            except KeyError:  # a count outside 0..256: computed alike
+                plan = [(x / 256.0, y / 256.0, z / 256.0) for x, y, z in zip(*key)]
+            self._plans[key] = plan
         self._last_plan[fw.node_id] = (a, b, c, plan)
         return plan
 

@@ -42,7 +42,8 @@ def test_new_plans_share_one_float_per_count() -> None:
     a = Rig._plan(planner, _fw(1, [SMPV_TABLE[10], SMPV_TABLE[20], SMPV_TABLE[30]]), 1)
     b = Rig._plan(planner, _fw(2, [SMPV_TABLE[30], SMPV_TABLE[20], SMPV_TABLE[10]]), 1)
     assert a is not b
-    for k in range(8):
-        assert b[k][1] is a[k][1]  # phase 2's counts are the same row in both
-        assert b[k][0] is a[k][2]
+    for pa, pb in zip(a, b):
+        assert pa is not None and pb is not None
+        assert pb[1] is pa[1]  # phase 2's counts are the same row in both
+        assert pb[0] is pa[2]
     assert len(planner._plans) == 2 <= PLAN_CACHE_SIZE

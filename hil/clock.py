@@ -16,6 +16,7 @@ from hil.plant import Plant
 from hil.rig import Rig
 from master.clock import FINE_SLEEP_S
 from master.gc_pacing import GcPacing
+from master.heap_reserve import HeapReserve
 from master.rtstats import RtStats, WorkMeter
 from protocol.errors import ClockOverrunError
 from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
@@ -44,7 +45,8 @@ class RealTimeClock:
     each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind,
     the host's or the emulation's own work (:attr:`meter`, ``master.rtstats.WorkMeter``).
     Within ``with clock.paced():`` the garbage collector runs only in the time the clock would
-    sleep (:mod:`master.gc_pacing`).
+    sleep (:mod:`master.gc_pacing`), and the memory the run grows into is faulted in beforehand
+    (:mod:`master.heap_reserve`).
     """
 
     def __init__(self, rig: Rig, chunk_s: float = 0.001, max_lag_s: float = 0.05,
@@ -56,6 +58,7 @@ class RealTimeClock:
         self.stats = RtStats()
         self.meter = WorkMeter()
         self.gc = GcPacing()
+        self.heap = HeapReserve()
         # load the plant's compiled kernels (numba: from its disk cache, or compiled) before the
         # clock starts, on a throwaway plant: the first step would otherwise be ~1 s late
         Plant(rig.params).step(2 * TICK_S, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
@@ -73,11 +76,12 @@ class RealTimeClock:
 
     @contextlib.contextmanager
     def paced(self) -> Iterator[None]:
-        """The run: the garbage collector paced (:attr:`gc`), and the wall clock anchored at the
-        rig's present time when the master first waits on the clock (:meth:`sleep_until`): the
-        start-up before it (the collector's start-up collection, the event loop's creation, the
-        master's first step) has no deadline, and is no deadline's miss."""
-        with self.gc:
+        """The run: memory reserved (:attr:`heap`), the garbage collector paced (:attr:`gc`), and
+        the wall clock anchored at the rig's present time when the master first waits on the clock
+        (:meth:`sleep_until`): the start-up before it (the reserve, the collector's start-up
+        collection, the event loop's creation, the master's first step) has no deadline, and is no
+        deadline's miss."""
+        with self.heap, self.gc:
             self._anchored = False
             yield
 

@@ -11,6 +11,7 @@ from collections.abc import Iterator
 from typing import Protocol
 
 from master.gc_pacing import GcPacing
+from master.heap_reserve import HeapReserve
 from master.rtstats import WorkMeter
 
 
@@ -41,6 +42,8 @@ class WallClock:
         self._t0 = time.monotonic()
         #: the garbage collector in idle time only, while entered (:mod:`master.gc_pacing`)
         self.gc = GcPacing()
+        #: the memory the run grows into faulted in, while entered (:mod:`master.heap_reserve`)
+        self.heap = HeapReserve()
         #: whose a missed deadline is (``master.rtstats.WorkMeter``): on time after each sleep
         self.meter = WorkMeter(time_scale)
 
@@ -49,9 +52,9 @@ class WallClock:
 
     @contextlib.contextmanager
     def paced(self) -> Iterator[None]:
-        """The run: the garbage collector paced (:attr:`gc`); the clock starts at 0 once the
-        collector's start-up collection is done."""
-        with self.gc:
+        """The run: memory reserved (:attr:`heap`), the garbage collector paced (:attr:`gc`); the
+        clock starts at 0 once the reserve and the collector's start-up collection are done."""
+        with self.heap, self.gc:
             self._t0 = time.monotonic()
             self.meter.on_time(0.0)
             yield

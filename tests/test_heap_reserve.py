@@ -1,0 +1,96 @@
+"""The heap reserve of a real-time run (``master.heap_reserve``): while it is entered, new small
+objects and glibc heap blocks land in memory that is faulted in already (counted as the thread's
+minor page faults, ``getrusage``: outcomes, no timings), and the real-time clocks enter it."""
+
+from __future__ import annotations
+
+import ctypes
+import resource
+import sys
+
+import pytest
+
+from hil.buses import fresh_virtual_channel, open_bus
+from hil.clock import RealTimeClock
+from hil.rig import Rig
+from master.clock import WallClock
+from master.heap_reserve import HeapReserve, _glibc
+
+pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
+                                reason="minor page faults as Linux counts them")
+
+#: the small objects a test makes: about 4 MiB of tuples and floats (well inside the reserve)
+N_OBJECTS = 60_000
+
+
+def _faults() -> int:
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+
+
+def _faults_making_small_objects() -> int:
+    f = _faults()
+    made = [(float(i), float(-i)) for i in range(N_OBJECTS)]
+    n = _faults() - f
+    del made
+    return n
+
+
+def test_new_small_objects_take_no_fresh_pages_inside_the_reserve() -> None:
+    """The same objects made outside the reserve fault in hundreds of pages (the reference: the
+    allocator returns emptied arenas to the system, so every fresh batch faults again); inside
+    it, under a tenth of that."""
+    outside = min(_faults_making_small_objects() for _ in range(2))
+    assert outside > 300
+    with HeapReserve():
+        inside = _faults_making_small_objects()
+    assert inside < outside / 10
+
+
+@pytest.mark.skipif(_glibc() is None, reason="glibc's malloc")
+def test_a_heap_block_takes_no_fresh_pages_inside_the_reserve() -> None:
+    """A 2 MiB malloc'd block, written, faults in its 512 pages outside the reserve (glibc maps
+    it afresh and unmaps it on free); inside, it comes from the touched heap: under a tenth."""
+    libc = _glibc()
+    assert libc is not None
+    size = 2 << 20
+
+    def written_block() -> int:
+        f = _faults()
+        p = libc.malloc(size)
+        ctypes.memset(p, 1, size)
+        n = _faults() - f
+        libc.free(p)
+        return n
+    outside = min(written_block() for _ in range(2))
+    assert outside > 400
+    with HeapReserve():
+        inside = written_block()
+    assert inside < outside / 10
+
+
+def test_leaving_releases_what_it_kept() -> None:
+    """Inside, one small object per 256 KiB of the reserve keeps its arena; leaving lets them go
+    (and entering twice keeps one set)."""
+    r = HeapReserve(arena_bytes=4 << 20)
+    with r:
+        kept = len(r.kept)
+        assert 4 <= kept <= 64
+        with r:
+            assert len(r.kept) == kept
+    assert r.kept == [] and not r.active
+
+
+def test_the_real_time_clocks_enter_the_reserve_for_the_run() -> None:
+    """The rig's real-time clock and the master's wall clock hold a reserve entered within
+    ``paced()`` and left after it."""
+    ch = fresh_virtual_channel()
+    buses = [open_bus("virtual", ch) for _ in range(2)]
+    try:
+        for clock in (WallClock(), RealTimeClock(Rig(buses))):
+            assert not clock.heap.active
+            with clock.paced():
+                assert clock.heap.active and clock.heap.kept
+            assert not clock.heap.active and clock.heap.kept == []
+    finally:
+        for b in buses:
+            b.shutdown()

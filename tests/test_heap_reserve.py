@@ -4,8 +4,8 @@ minor page faults, ``getrusage``: outcomes, no timings), and the real-time clock
 
 from __future__ import annotations
 
-import ctypes
 import resource
+import subprocess
 import sys
 
 import pytest
@@ -46,25 +46,35 @@ def test_new_small_objects_take_no_fresh_pages_inside_the_reserve() -> None:
     assert inside < outside / 10
 
 
+#: in a fresh interpreter (whose heap holds no large free block yet): the faults of writing an
+#: 8 MiB malloc'd block outside the reserve and inside it
+_HEAP_BLOCK = """
+import ctypes, resource
+from master.heap_reserve import HeapReserve, _glibc
+libc = _glibc()
+def written_block():
+    f = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    p = libc.malloc(8 << 20)
+    ctypes.memset(p, 1, 8 << 20)
+    n = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f
+    libc.free(p)
+    return n
+outside = written_block()
+with HeapReserve():
+    inside = written_block()
+print(outside, inside)
+"""
+
+
 @pytest.mark.skipif(_glibc() is None, reason="glibc's malloc")
 def test_a_heap_block_takes_no_fresh_pages_inside_the_reserve() -> None:
-    """A 2 MiB malloc'd block, written, faults in its 512 pages outside the reserve (glibc maps
-    it afresh and unmaps it on free); inside, it comes from the touched heap: under a tenth."""
-    libc = _glibc()
-    assert libc is not None
-    size = 2 << 20
-
-    def written_block() -> int:
-        f = _faults()
-        p = libc.malloc(size)
-        ctypes.memset(p, 1, size)
-        n = _faults() - f
-        libc.free(p)
-        return n
-    outside = min(written_block() for _ in range(2))
-    assert outside > 400
-    with HeapReserve():
-        inside = written_block()
+    """An 8 MiB malloc'd block, written, faults in its 2048 pages outside the reserve (glibc maps
+    it afresh and unmaps it on free); inside, it comes from the heap the reserve touched: under a
+    tenth. In a fresh interpreter, so that no earlier test's freed heap serves it."""
+    out = subprocess.run([sys.executable, "-c", _HEAP_BLOCK], capture_output=True, text=True,
+                         check=True, timeout=120)
+    outside, inside = map(int, out.stdout.split())
+    assert outside > 1500
     assert inside < outside / 10
 
 

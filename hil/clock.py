@@ -22,6 +22,23 @@ from protocol.errors import ClockOverrunError
 from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
 
 
+def spin_until(t_s: float) -> None:
+    """Wait on the CPU until the wall clock (``time.monotonic``) reaches ``t_s`` [s].
+
+    :class:`RealTimeClock` waits so for the last stretch before it hands back to its caller (the
+    master, whose SYNC and control law come next); it sleeps between the rig's own chunks. A
+    thread that sleeps gives its CPU away (in a VM the virtual CPU halts, and the host runs other
+    work on the core): the work after the wake-up starts on cold caches. Measured in real-time
+    movements runs on this project's 2-core development VM: the 1 ms after a SYNC took 2-4 times
+    its median CPU time (1.7-3 ms against 0.5-0.7) in a few periods a run, each an
+    ``rt_missed_work``, without a page fault or a preemption; waiting hot there, none did (0 and 0
+    against 6 and 30 work misses, load 2.5-3). The wait is slack, not the emulation's work: the
+    meter starts after it (``master.rtstats.WorkMeter.on_time``). It costs about a tenth of a core
+    (the slack before the master's two wake-ups a period)."""
+    while time.monotonic() < t_s:
+        pass
+
+
 class LockstepClock:
     """The master's sleep runs the rig up to the wake-up time; virtual time never goes back."""
 
@@ -114,7 +131,9 @@ class RealTimeClock:
             if ahead > FINE_SLEEP_S:
                 await asyncio.sleep(ahead - FINE_SLEEP_S)
                 ahead = self.now() - (time.monotonic() - self._t0)
-            if ahead > 0:
+            if ahead > 0 and self.rig.now >= target:
+                spin_until(self._t0 + self.now())  # the caller works next: wait hot (module)
+            elif ahead > 0:
                 time.sleep(ahead)  # the last stretch precisely (epoll waits whole milliseconds)
             if sleeps:
                 self.meter.on_time(self.now())

@@ -13,6 +13,7 @@ from hil.clock import RealTimeClock
 from hil.rig import Rig
 from master.rtstats import WorkMeter
 from protocol.errors import ClockOverrunError
+from protocol.timing import TICK_S
 
 
 class FakeWall:
@@ -29,6 +30,9 @@ class FakeWall:
     def sleep_sync(self, dt: float) -> None:
         self.t += max(dt, 0.0)
 
+    def spin_until(self, t_s: float) -> None:
+        self.t = max(self.t, t_s)
+
 
 @pytest.fixture
 def rig():  # type: ignore[no-untyped-def]
@@ -44,6 +48,7 @@ def test_realtime_clock_sleeps_until_the_wall_catches_up(rig: Rig, monkeypatch) 
     monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
     monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
     monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", wall.spin_until)
     clock = RealTimeClock(rig)
     asyncio.run(clock.sleep_until(0.05))
     assert clock.now() == pytest.approx(0.05, abs=1e-4)
@@ -55,6 +60,7 @@ def test_realtime_clock_raises_when_too_slow(rig: Rig, monkeypatch) -> None:  # 
     monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
     monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
     monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", wall.spin_until)
     clock = RealTimeClock(rig, max_lag_s=0.01)
     original = rig.advance_to
 
@@ -76,6 +82,7 @@ def test_realtime_clock_collects_garbage_in_its_idle_time(rig: Rig, monkeypatch)
     monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
     monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
     monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", wall.spin_until)
     clock = RealTimeClock(rig)
     original = rig.advance_to
 
@@ -104,6 +111,7 @@ def test_realtime_clock_starts_when_the_master_first_waits(rig: Rig, monkeypatch
     monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
     monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
     monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", wall.spin_until)
     clock = RealTimeClock(rig)
     cpu = [0.0]  # the loop's CPU time [s], moved with the faked start-up
     clock.meter = WorkMeter(cpu_s=lambda: cpu[0])
@@ -124,6 +132,7 @@ def test_a_collection_that_spends_the_slack_is_the_emulations_work(rig: Rig, mon
     monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
     monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
     monkeypatch.setattr(hil.clock.time, "sleep", wall.sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", wall.spin_until)
     clock = RealTimeClock(rig)
     cpu = [0.0]
     clock.meter = WorkMeter(cpu_s=lambda: cpu[0])
@@ -168,3 +177,32 @@ def test_the_masters_wall_clock_is_not_on_time_after_spending_its_slack(monkeypa
         cost[0] = 0.005
         asyncio.run(clock.sleep_until(0.012))  # 5 ms of collection for a 2 ms wait: not on time
         assert clock.meter.overrun_s(0.012) == pytest.approx(0.005 - 0.002)
+
+
+def test_realtime_clock_waits_hot_before_handing_back(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """Between the rig's own 1 ms chunks the clock sleeps; the last stretch before it returns to
+    the master (whose SYNC or control law comes next) it waits on the CPU (``spin_until``), up to
+    the rig's present time, and is on time from there."""
+    wall = FakeWall()
+    slept: list[float] = []
+    spun: list[float] = []
+
+    def sleep_sync(dt: float) -> None:
+        slept.append(dt)
+        wall.sleep_sync(dt)
+
+    def spin_until(t_s: float) -> None:
+        spun.append(t_s)
+        wall.spin_until(t_s)
+    monkeypatch.setattr(hil.clock.time, "monotonic", wall.monotonic)
+    monkeypatch.setattr(hil.clock.asyncio, "sleep", wall.sleep)
+    monkeypatch.setattr(hil.clock.time, "sleep", sleep_sync)
+    monkeypatch.setattr(hil.clock, "spin_until", spin_until)
+    clock = RealTimeClock(rig)
+    t0 = rig.now * TICK_S
+    asyncio.run(clock.sleep_until(t0 + 0.005))
+    assert slept == pytest.approx([0.001] * 4)  # after each of the first four chunks
+    assert spun == pytest.approx([0.005])  # the fifth's slack, until the rig's time (the wall
+    assert wall.t == pytest.approx(0.005)  # clock started at 0 with the rig at t0)
+    assert clock.meter._due_s == pytest.approx(t0 + 0.005)
+    assert clock.stats.missed_deadlines == 0

@@ -1,7 +1,7 @@
 """Virtual clocks for the master: lockstep (as fast as possible) and real time (paced).
 
 Both count the rig's MSRC ticks. Like simpy's environments, the real-time clock differs only in
-pacing: it sleeps until the wall clock catches up and raises ClockOverrunError if the emulation
+pacing: it waits until the wall clock catches up and raises ClockOverrunError if the emulation
 falls too far behind.
 """
 
@@ -25,16 +25,17 @@ from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
 def spin_until(t_s: float) -> None:
     """Wait on the CPU until the wall clock (``time.monotonic``) reaches ``t_s`` [s].
 
-    :class:`RealTimeClock` waits so for the last stretch before it hands back to its caller (the
-    master, whose SYNC and control law come next); it sleeps between the rig's own chunks. A
-    thread that sleeps gives its CPU away (in a VM the virtual CPU halts, and the host runs other
-    work on the core): the work after the wake-up starts on cold caches. Measured in real-time
-    movements runs on this project's 2-core development VM: the 1 ms after a SYNC took 2-4 times
-    its median CPU time (1.7-3 ms against 0.5-0.7) in a few periods a run, each an
-    ``rt_missed_work``, without a page fault or a preemption; waiting hot there, none did (0 and 0
-    against 6 and 30 work misses, load 2.5-3). The wait is slack, not the emulation's work: the
-    meter starts after it (``master.rtstats.WorkMeter.on_time``). It costs about a tenth of a core
-    (the slack before the master's two wake-ups a period)."""
+    :class:`RealTimeClock` waits so, instead of sleeping, for the last stretch of each of its
+    waits (at most :data:`master.clock.FINE_SLEEP_S`; longer waits sleep on the event loop until
+    then). A thread that sleeps gives its CPU away: other processes run there (in a VM the
+    virtual CPU halts and the host runs other work on the core), and the loop's work after the
+    wake-up starts on cold caches. Measured in real-time movements runs on this project's 2-core
+    development VM: the 1 ms after a SYNC took 2-4 times its median CPU time (1.7-3 ms against
+    0.5-0.7) in a few periods of every run, without a page fault or a preemption, each an
+    ``rt_missed_work`` (3-47 a run, load 1-3). Sleeping only before the master's wake-ups did not
+    help (1-47); waiting hot throughout, 0 in each of 5 runs at load 1.8-3, and a tenth of the host
+    misses. The wait is slack, not the emulation's work: the meter starts after it
+    (``master.rtstats.WorkMeter.on_time``). The price: a real-time run keeps one core busy."""
     while time.monotonic() < t_s:
         pass
 
@@ -62,8 +63,8 @@ class RealTimeClock:
     each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind,
     the host's or the emulation's own work (:attr:`meter`, ``master.rtstats.WorkMeter``).
     Within ``with clock.paced():`` the garbage collector runs only in the time the clock would
-    sleep (:mod:`master.gc_pacing`), and the memory the run grows into is faulted in beforehand
-    (:mod:`master.heap_reserve`).
+    wait (:mod:`master.gc_pacing`), and the memory the run grows into is faulted in beforehand
+    (:mod:`master.heap_reserve`). It waits on the CPU, not asleep (:func:`spin_until`).
     """
 
     def __init__(self, rig: Rig, chunk_s: float = 0.001, max_lag_s: float = 0.05,
@@ -125,16 +126,14 @@ class RealTimeClock:
             if ahead > 0:
                 self.gc.idle(ahead)  # the loop's own work, in its slack
                 ahead = self.now() - (time.monotonic() - self._t0)
-            # still ahead: it sleeps until the rig's present time, on time from there (waking
+            # still ahead: it waits until the rig's present time, on time from there (waking
             # late is the host's); not ahead (behind, or the slack spent collecting): it is not
             sleeps = ahead > 0
             if ahead > FINE_SLEEP_S:
                 await asyncio.sleep(ahead - FINE_SLEEP_S)
                 ahead = self.now() - (time.monotonic() - self._t0)
-            if ahead > 0 and self.rig.now >= target:
-                spin_until(self._t0 + self.now())  # the caller works next: wait hot (module)
-            elif ahead > 0:
-                time.sleep(ahead)  # the last stretch precisely (epoll waits whole milliseconds)
+            if ahead > 0:  # the last stretch precisely (epoll waits whole milliseconds), hot
+                spin_until(self._t0 + self.now())
             if sleeps:
                 self.meter.on_time(self.now())
             await asyncio.sleep(0)

@@ -179,10 +179,9 @@ def test_the_masters_wall_clock_is_not_on_time_after_spending_its_slack(monkeypa
         assert clock.meter.overrun_s(0.012) == pytest.approx(0.005 - 0.002)
 
 
-def test_realtime_clock_waits_hot_before_handing_back(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    """Between the rig's own 1 ms chunks the clock sleeps; the last stretch before it returns to
-    the master (whose SYNC or control law comes next) it waits on the CPU (``spin_until``), up to
-    the rig's present time, and is on time from there."""
+def test_realtime_clock_waits_hot_not_asleep(rig: Rig, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """The clock waits for the wall clock on the CPU (``spin_until``), never asleep in the
+    thread: after each 1 ms chunk up to the rig's present time, and is on time from there."""
     wall = FakeWall()
     slept: list[float] = []
     spun: list[float] = []
@@ -201,8 +200,25 @@ def test_realtime_clock_waits_hot_before_handing_back(rig: Rig, monkeypatch) -> 
     clock = RealTimeClock(rig)
     t0 = rig.now * TICK_S
     asyncio.run(clock.sleep_until(t0 + 0.005))
-    assert slept == pytest.approx([0.001] * 4)  # after each of the first four chunks
-    assert spun == pytest.approx([0.005])  # the fifth's slack, until the rig's time (the wall
-    assert wall.t == pytest.approx(0.005)  # clock started at 0 with the rig at t0)
+    assert slept == []
+    # the wall clock started at 0 with the rig at t0: each chunk's slack until the rig's time
+    assert spun == pytest.approx([0.001, 0.002, 0.003, 0.004, 0.005])
+    assert wall.t == pytest.approx(0.005)
     assert clock.meter._due_s == pytest.approx(t0 + 0.005)
     assert clock.stats.missed_deadlines == 0
+
+
+def test_spin_until_returns_once_the_wall_clock_is_there(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """``spin_until`` reads the wall clock until it reaches the instant (a fake clock that moves
+    0.1 ms a reading: 10 readings to 1 ms), and returns at once for an instant past."""
+    readings = []
+
+    def monotonic() -> float:
+        readings.append(len(readings) * 1e-4)
+        return readings[-1]
+    monkeypatch.setattr(hil.clock.time, "monotonic", monotonic)
+    hil.clock.spin_until(0.001 - 1e-9)
+    assert len(readings) == 11
+    readings.clear()
+    hil.clock.spin_until(-1.0)
+    assert len(readings) == 1

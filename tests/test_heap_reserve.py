@@ -4,7 +4,6 @@ minor page faults, ``getrusage``: outcomes, no timings), and the real-time clock
 
 from __future__ import annotations
 
-import resource
 import subprocess
 import sys
 
@@ -19,30 +18,39 @@ from master.heap_reserve import HeapReserve, _glibc
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"),
                                 reason="minor page faults as Linux counts them")
 
-#: the small objects a test makes: about 4 MiB of tuples and floats (well inside the reserve)
-N_OBJECTS = 60_000
-
-
-def _faults() -> int:
-    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
-
-
-def _faults_making_small_objects() -> int:
-    f = _faults()
-    made = [(float(i), float(-i)) for i in range(N_OBJECTS)]
-    n = _faults() - f
-    del made
+#: in a fresh interpreter (whose allocator holds no free pools yet): the faults of making about
+#: 4 MiB of small objects (tuples of floats) outside the reserve, and inside it
+_SMALL_OBJECTS = """
+import resource
+from master.heap_reserve import HeapReserve
+def made():
+    f = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+    objects = [(float(i), float(-i)) for i in range(60_000)]
+    n = resource.getrusage(resource.RUSAGE_THREAD).ru_minflt - f
+    del objects
     return n
+outside = min(made() for _ in range(2))
+with HeapReserve():
+    inside = made()
+print(outside, inside)
+"""
+
+
+def _fresh(script: str) -> tuple[int, int]:
+    """The two fault counts ``script`` prints, run in a fresh interpreter (this one's allocators
+    hold whatever earlier tests freed)."""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         check=True, timeout=120)
+    outside, inside = map(int, out.stdout.split())
+    return outside, inside
 
 
 def test_new_small_objects_take_no_fresh_pages_inside_the_reserve() -> None:
-    """The same objects made outside the reserve fault in hundreds of pages (the reference: the
-    allocator returns emptied arenas to the system, so every fresh batch faults again); inside
-    it, under a tenth of that."""
-    outside = min(_faults_making_small_objects() for _ in range(2))
+    """The same small objects made outside the reserve fault in hundreds of pages (the reference:
+    the allocator returns emptied arenas to the system, so every fresh batch faults again);
+    inside it, under a tenth of that."""
+    outside, inside = _fresh(_SMALL_OBJECTS)
     assert outside > 300
-    with HeapReserve():
-        inside = _faults_making_small_objects()
     assert inside < outside / 10
 
 
@@ -71,9 +79,7 @@ def test_a_heap_block_takes_no_fresh_pages_inside_the_reserve() -> None:
     """An 8 MiB malloc'd block, written, faults in its 2048 pages outside the reserve (glibc maps
     it afresh and unmaps it on free); inside, it comes from the heap the reserve touched: under a
     tenth. In a fresh interpreter, so that no earlier test's freed heap serves it."""
-    out = subprocess.run([sys.executable, "-c", _HEAP_BLOCK], capture_output=True, text=True,
-                         check=True, timeout=120)
-    outside, inside = map(int, out.stdout.split())
+    outside, inside = _fresh(_HEAP_BLOCK)
     assert outside > 1500
     assert inside < outside / 10
 

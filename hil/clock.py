@@ -1,7 +1,7 @@
 """Virtual clocks for the master: lockstep (as fast as possible) and real time (paced).
 
 Both count the rig's MSRC ticks. Like simpy's environments, the real-time clock differs only in
-pacing: it sleeps until the wall clock catches up and raises ClockOverrunError if the emulation
+pacing: it waits until the wall clock catches up and raises ClockOverrunError if the emulation
 falls too far behind.
 """
 
@@ -16,9 +16,28 @@ from hil.plant import Plant
 from hil.rig import Rig
 from master.clock import FINE_SLEEP_S
 from master.gc_pacing import GcPacing
+from master.heap_reserve import HeapReserve
 from master.rtstats import RtStats, WorkMeter
 from protocol.errors import ClockOverrunError
 from protocol.timing import SLICES_PER_CYCLE, TICK_HZ, TICK_S
+
+
+def spin_until(t_s: float) -> None:
+    """Wait on the CPU until the wall clock (``time.monotonic``) reaches ``t_s`` [s].
+
+    :class:`RealTimeClock` waits so, instead of sleeping, for the last stretch of each of its
+    waits (at most :data:`master.clock.FINE_SLEEP_S`; longer waits sleep on the event loop until
+    then). A thread that sleeps gives its CPU away: other processes run there (in a VM the
+    virtual CPU halts and the host runs other work on the core), and the loop's work after the
+    wake-up starts on cold caches. Measured in real-time movements runs on this project's 2-core
+    development VM: the 1 ms after a SYNC took 2-4 times its median CPU time (1.7-3 ms against
+    0.5-0.7) in a few periods of every run, without a page fault or a preemption, each an
+    ``rt_missed_work`` (3-47 a run, load 1-3). Sleeping only before the master's wake-ups did not
+    help (1-47); waiting hot throughout, 0 in each of 5 runs at load 1.8-3, and a tenth of the host
+    misses. The wait is slack, not the emulation's work: the meter starts after it
+    (``master.rtstats.WorkMeter.on_time``). The price: a real-time run keeps one core busy."""
+    while time.monotonic() < t_s:
+        pass
 
 
 class LockstepClock:
@@ -44,7 +63,8 @@ class RealTimeClock:
     each chunk, and a missed deadline for every chunk that ends more than ``deadline_s`` behind,
     the host's or the emulation's own work (:attr:`meter`, ``master.rtstats.WorkMeter``).
     Within ``with clock.paced():`` the garbage collector runs only in the time the clock would
-    sleep (:mod:`master.gc_pacing`).
+    wait (:mod:`master.gc_pacing`), and the memory the run grows into is faulted in beforehand
+    (:mod:`master.heap_reserve`). It waits on the CPU, not asleep (:func:`spin_until`).
     """
 
     def __init__(self, rig: Rig, chunk_s: float = 0.001, max_lag_s: float = 0.05,
@@ -56,6 +76,7 @@ class RealTimeClock:
         self.stats = RtStats()
         self.meter = WorkMeter()
         self.gc = GcPacing()
+        self.heap = HeapReserve()
         # load the plant's compiled kernels (numba: from its disk cache, or compiled) before the
         # clock starts, on a throwaway plant: the first step would otherwise be ~1 s late
         Plant(rig.params).step(2 * TICK_S, (0.5, 0.5, 0.5), (0.5, 0.5, 0.5))
@@ -73,11 +94,12 @@ class RealTimeClock:
 
     @contextlib.contextmanager
     def paced(self) -> Iterator[None]:
-        """The run: the garbage collector paced (:attr:`gc`), and the wall clock anchored at the
-        rig's present time when the master first waits on the clock (:meth:`sleep_until`): the
-        start-up before it (the collector's start-up collection, the event loop's creation, the
-        master's first step) has no deadline, and is no deadline's miss."""
-        with self.gc:
+        """The run: memory reserved (:attr:`heap`), the garbage collector paced (:attr:`gc`), and
+        the wall clock anchored at the rig's present time when the master first waits on the clock
+        (:meth:`sleep_until`): the start-up before it (the reserve, the collector's start-up
+        collection, the event loop's creation, the master's first step) has no deadline, and is no
+        deadline's miss."""
+        with self.heap, self.gc:
             self._anchored = False
             yield
 
@@ -104,14 +126,14 @@ class RealTimeClock:
             if ahead > 0:
                 self.gc.idle(ahead)  # the loop's own work, in its slack
                 ahead = self.now() - (time.monotonic() - self._t0)
-            # still ahead: it sleeps until the rig's present time, on time from there (waking
+            # still ahead: it waits until the rig's present time, on time from there (waking
             # late is the host's); not ahead (behind, or the slack spent collecting): it is not
             sleeps = ahead > 0
             if ahead > FINE_SLEEP_S:
                 await asyncio.sleep(ahead - FINE_SLEEP_S)
                 ahead = self.now() - (time.monotonic() - self._t0)
-            if ahead > 0:
-                time.sleep(ahead)  # the last stretch precisely (epoll waits whole milliseconds)
+            if ahead > 0:  # the last stretch precisely (epoll waits whole milliseconds), hot
+                spin_until(self._t0 + self.now())
             if sleeps:
                 self.meter.on_time(self.now())
             await asyncio.sleep(0)
